@@ -1,0 +1,160 @@
+//! `driftlab run`: every unit through its stages (units in parallel: calibration, ingestion,
+//! characterisation, model selection), then the stages across units, then one summary written
+//! atomically as JSON and text into the output folder.
+
+mod text;
+mod unit;
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::atomic_write::write_atomic;
+use crate::config::Pipeline;
+use crate::io::error::IoError;
+use crate::io::imu::IngestReport;
+use crate::io::position::PositionReport;
+use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
+use crate::stages::characterise::{self, StageError};
+use crate::stages::ingest::{self, ChannelStats};
+use crate::stages::select::{self as select_stage, SelectError};
+use unit::{Artefact, UnitOutcome, UnitResults, run_unit};
+
+/// Why a run stopped.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum RunError {
+    /// An input file is missing, unreadable or fails a check.
+    #[error(transparent)]
+    Input(#[from] IoError),
+    /// An analysis could not run.
+    #[error(transparent)]
+    Analysis(#[from] StageError),
+    /// The model selection failed.
+    #[error("unit `{unit}`: {source}")]
+    Selection {
+        unit: String,
+        #[source]
+        source: SelectError,
+    },
+    /// The calibration of a unit failed.
+    #[error("unit `{unit}`: {source}")]
+    Calibration {
+        unit: String,
+        #[source]
+        source: CalibrateError,
+    },
+    /// An output could not be written.
+    #[error("cannot write `{path}`: {source}")]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// One IMU source after ingestion.
+#[derive(Clone, Debug, Serialize)]
+pub struct ImuSourceSummary {
+    /// `static` or `dynamic`.
+    pub role: &'static str,
+    /// The file, or `simulated (seed N)`.
+    pub origin: String,
+    pub samples: usize,
+    /// Nominal rate [Hz].
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    /// What the file checks found and repaired (absent for simulated logs).
+    pub checks: Option<IngestReport>,
+    pub channels: Vec<ChannelStats>,
+    /// Text table of the characterisation (static logs), also in the unit's artefacts.
+    #[serde(skip)]
+    pub characterisation_text: Option<String>,
+}
+
+/// One unit's sources.
+#[derive(Clone, Debug, Serialize)]
+pub struct UnitSummary {
+    pub id: String,
+    /// Whether a calibration was estimated and which logs it corrected.
+    pub calibrated: Vec<&'static str>,
+    #[serde(skip)]
+    pub calibration_text: Option<String>,
+    pub imu: Vec<ImuSourceSummary>,
+    /// GNSS and reference logs, with their role.
+    pub positions: Vec<(String, PositionReport)>,
+}
+
+/// The result of a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    pub pipeline: String,
+    pub title: String,
+    pub tool_version: &'static str,
+    pub ingest_stage_version: u32,
+    pub characterise_stage_version: u32,
+    pub calibrate_stage_version: u32,
+    pub select_stage_version: u32,
+    pub units: Vec<UnitSummary>,
+    /// Human-readable rendering (also written as `summary.txt`).
+    #[serde(skip)]
+    pub text: String,
+}
+
+/// The stages that read several units' results.
+fn across_units(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
+    let _ = (results, p);
+    Ok(Vec::new())
+}
+
+/// Run a validated pipeline.
+pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
+    let progress = indicatif::ProgressBar::new(p.units.len() as u64).with_message("ingesting");
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} units")
+            .expect("valid template"),
+    );
+    let done: Vec<UnitOutcome> = p
+        .units
+        .par_iter()
+        .map(|u| {
+            let s = run_unit(u, p);
+            progress.inc(1);
+            s
+        })
+        .collect::<Result<_, _>>()?;
+    progress.finish_and_clear();
+    let mut units = Vec::with_capacity(done.len());
+    let mut artefacts: Vec<Artefact> = Vec::new();
+    let mut results = Vec::with_capacity(done.len());
+    for o in done {
+        units.push(o.summary);
+        artefacts.extend(o.artefacts);
+        results.push(o.results);
+    }
+    artefacts.extend(across_units(&results, p)?);
+    for (path, bytes) in artefacts {
+        write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
+    }
+    let mut summary = RunSummary {
+        pipeline: p.name.clone(),
+        title: p.title.clone(),
+        tool_version: env!("CARGO_PKG_VERSION"),
+        ingest_stage_version: ingest::VERSION,
+        characterise_stage_version: characterise::VERSION,
+        calibrate_stage_version: calibrate_stage::VERSION,
+        select_stage_version: select_stage::VERSION,
+        units,
+        text: String::new(),
+    };
+    summary.text = text::render(&summary, p);
+    let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
+    for (name, bytes) in [
+        ("summary.json", json.as_slice()),
+        ("summary.txt", summary.text.as_bytes()),
+    ] {
+        let path = p.output.join(name);
+        write_atomic(&path, bytes).map_err(|source| RunError::Output { path, source })?;
+    }
+    Ok(summary)
+}
