@@ -53,7 +53,9 @@ fn main() -> ExitCode {
                         RunError::Input(_) => 3,
                         RunError::Analysis(_)
                         | RunError::Calibration { .. }
-                        | RunError::Selection { .. } => 5,
+                        | RunError::Selection { .. }
+                        | RunError::Evaluation { .. }
+                        | RunError::Joint(_) => 5,
                         RunError::Output { .. } => 4,
                     };
                     eprintln!("{:?}", miette::Report::new(e));

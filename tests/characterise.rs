@@ -189,5 +189,53 @@ fn adis_gyros_are_clean_and_units_carry_through() {
         assert!((shown - si / (1f64.to_radians() / 60.0)).abs() < 1e-9 * shown);
         assert!((2.0..3.0).contains(&shown), "{unit}: {shown}");
         assert!(out.path().join(unit).join("kalibr_imu.yaml").is_file());
+        // The whole paper-44 ranking on all six axes, every fit converged.
+        let (h, rows) = csv(&out.path().join(unit).join("ranking.csv"));
+        assert_eq!(rows.len(), 6 * 44, "{unit}");
+        assert!(
+            rows.iter().all(|r| r[col(&h, "converged")] == "true"),
+            "{unit}"
+        );
+        // The datasheet model (ARW 2 deg/√h + GM) is evaluated on every axis; the GMWM fit of
+        // its own structure always reaches an objective at most the datasheet's.
+        let (h, rows) = csv(&out.path().join(unit).join("evaluation.csv"));
+        assert_eq!(rows.len(), 6, "{unit}");
+        for r in &rows {
+            let given: f64 = r[col(&h, "objective_given")].parse().unwrap();
+            let fitted: f64 = r[col(&h, "objective_fitted")].parse().unwrap();
+            assert!(fitted <= given, "{unit}: {r:?}");
+        }
     }
+    // The joint fit of the four replicates and the comparison across units.
+    let across = out.path().join("across-units");
+    let (h, rows) = csv(&across.join("joint_ranking.csv"));
+    assert_eq!(rows.len(), 6 * 44);
+    assert!(rows.iter().all(|r| r[col(&h, "converged")] == "true"));
+    let (h, rows) = csv(&across.join("selection_by_unit.csv"));
+    assert_eq!(rows.len(), 5 * 6);
+    // Record the choices (see the closing notes): per unit and joint, per axis and sensor.
+    for r in &rows {
+        eprintln!(
+            "{} {}: axis {} ({}), sensor {} ({})",
+            r[0],
+            r[1],
+            r[col(&h, "axis_model")],
+            r[col(&h, "axis_index")],
+            r[col(&h, "sensor_model")],
+            r[col(&h, "sensor_index")]
+        );
+    }
+    // Every accelerometer of every unit needs Gauss–Markov terms: no GM-free model wins.
+    assert!(
+        rows.iter()
+            .filter(|r| r[1].starts_with("accel"))
+            .all(|r| r[col(&h, "sensor_model")].contains("GM"))
+    );
+    let (h, rows) = csv(&across.join("parameters_by_unit.csv"));
+    assert!(
+        ["imu1", "imu2", "imu3", "imu4", "joint", "sd_of_units"]
+            .iter()
+            .all(|c| h.iter().any(|x| x == c))
+    );
+    assert!(!rows.is_empty());
 }

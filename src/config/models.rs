@@ -1,14 +1,21 @@
 //! `[models]` → [`ModelsSpec`]: the model set (preset, list or nested), checked string by
 //! string with errors pointing inside the offending model string, and the selection options.
 
+use std::ops::Range;
+
 use toml::Spanned;
 
-use crate::config::pipeline::{Compat, ModelsSpec};
-use crate::config::schema::{RawCovariance, RawModels, RawOptimism, RawRule};
+use crate::config::pipeline::{Compat, GivenModel, ModelsSpec, UnitSpec};
+use crate::config::schema::{
+    RawAxisModel, RawCovariance, RawEvaluate, RawModels, RawOptimism, RawRule,
+};
+use crate::config::simulate::{axis_model, per_axis_models};
 use crate::config::units::suggest;
 use crate::config::validate::Validator;
+use crate::imu_log::ChannelId;
 use crate::stochastic::gmwm::CiConvention;
 use crate::stochastic::model::{Model, ModelSet};
+use crate::stochastic::physical_model::PhysicalTerm;
 use crate::stochastic::selection::{
     self, CovarianceSource, OptimismMethod, SelectionOptions, SelectionRule,
 };
@@ -16,11 +23,12 @@ use crate::stochastic::selection::{
 /// The presets `set` accepts.
 const PRESETS: [&str; 1] = ["paper-44"];
 
-/// Validate `[models]`.
+/// Validate `[models]` (`units`: the pipeline's units, for `joint`).
 pub(crate) fn models_spec(
     v: &mut Validator,
     raw: Spanned<RawModels>,
     compat: Compat,
+    units: &[UnitSpec],
 ) -> Option<ModelsSpec> {
     let span = raw.span();
     let m = raw.into_inner();
@@ -111,7 +119,129 @@ pub(crate) fn models_spec(
         Compat::None => (selection::Compat::Correct, CiConvention::Correct),
         Compat::Simts => (selection::Compat::Simts, CiConvention::Simts),
     };
-    Some(ModelsSpec { set, options })
+    let joint = m
+        .joint
+        .as_ref()
+        .map_or_else(Vec::new, |j| joint(v, j, units));
+    let evaluate = m
+        .evaluate
+        .iter()
+        .flatten()
+        .filter_map(|e| given_model(v, e))
+        .collect();
+    Some(ModelsSpec {
+        set,
+        options,
+        joint,
+        evaluate,
+    })
+}
+
+/// `joint`: at least two distinct units, each with a static log.
+fn joint(
+    v: &mut Validator,
+    list: &Spanned<Vec<Spanned<String>>>,
+    units: &[UnitSpec],
+) -> Vec<String> {
+    if list.get_ref().len() < 2 {
+        v.report(
+            list.span(),
+            "a joint fit needs at least two units",
+            Some("e.g. `joint = [\"imu1\", \"imu2\"]`".into()),
+        );
+    }
+    let ids: Vec<&str> = units.iter().map(|u| u.id.as_str()).collect();
+    let mut out: Vec<String> = Vec::new();
+    for id in list.get_ref() {
+        let name = id.get_ref();
+        match units.iter().find(|u| &u.id == name) {
+            None => {
+                let help = suggest(name, &ids)
+                    .map(|x| format!("did you mean `{x}`? "))
+                    .unwrap_or_default();
+                v.report(
+                    id.span(),
+                    format!("no unit `{name}`"),
+                    Some(format!("{help}units: {}", ids.join(", "))),
+                );
+            }
+            Some(u) if u.static_log.is_none() => v.report(
+                id.span(),
+                format!("unit `{name}` has no static log to fit"),
+                None,
+            ),
+            Some(_) if out.contains(name) => {
+                v.report(id.span(), format!("unit `{name}` is listed twice"), None);
+            }
+            Some(_) => out.push(name.clone()),
+        }
+    }
+    out
+}
+
+/// The terms of one given axis model; a bias or no term at all is an error.
+fn given_terms(
+    v: &mut Validator,
+    id: ChannelId,
+    m: &Spanned<RawAxisModel>,
+) -> Option<Vec<PhysicalTerm>> {
+    if let Some(b) = &m.get_ref().bias {
+        v.report(
+            b.span(),
+            "a constant bias does not enter the wavelet variance",
+            Some("remove `bias`; give the noise terms only".into()),
+        );
+        return None;
+    }
+    match axis_model(v, id.sensor, m.get_ref()) {
+        Some((_, terms)) if terms.is_empty() => {
+            v.report(m.span(), format!("no error term given for {id}"), None);
+            None
+        }
+        Some((_, terms)) => Some(terms),
+        None => None,
+    }
+}
+
+/// One `[[models.evaluate]]` entry.
+fn given_model(v: &mut Validator, e: &Spanned<RawEvaluate>) -> Option<GivenModel> {
+    let r = e.get_ref();
+    let mut axes = Vec::new();
+    let mut ok = true;
+    // A sensor-wide model serves three axes: check it once.
+    let mut checked: Vec<(Range<usize>, Option<Vec<PhysicalTerm>>)> = Vec::new();
+    for (id, m) in per_axis_models(
+        [&r.gyro, &r.accel],
+        [
+            &r.gyro_x, &r.gyro_y, &r.gyro_z, &r.accel_x, &r.accel_y, &r.accel_z,
+        ],
+    ) {
+        if !checked.iter().any(|(span, _)| *span == m.span()) {
+            let terms = given_terms(v, id, m);
+            checked.push((m.span(), terms));
+        }
+        match &checked
+            .iter()
+            .find(|(span, _)| *span == m.span())
+            .expect("checked")
+            .1
+        {
+            Some(terms) => axes.push((id, terms.clone())),
+            None => ok = false,
+        }
+    }
+    if axes.is_empty() && ok {
+        v.report(
+            e.span(),
+            format!("model `{}` describes no axis", r.name.get_ref()),
+            Some("add e.g. `gyro = { wn = \"0.3 deg/√h\" }`".into()),
+        );
+        ok = false;
+    }
+    ok.then(|| GivenModel {
+        name: r.name.get_ref().clone(),
+        axes,
+    })
 }
 
 /// One model string; a parse error points inside the string.

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::calibration::{FitMethod, Orientation};
+use crate::imu_log::ChannelId;
 use crate::io::imu::ImuFileSpec;
 use crate::io::position::PositionFileSpec;
 use crate::sim::calibration::CalibrationRunSpec;
@@ -13,6 +14,7 @@ use crate::sim::static_log::StaticSpec;
 use crate::stochastic::acf::GmFitOptions;
 use crate::stochastic::allan::ClusterSizes;
 use crate::stochastic::model::ModelSet;
+use crate::stochastic::physical_model::PhysicalTerm;
 use crate::stochastic::selection::SelectionOptions;
 use crate::stochastic::wavelet::LevelConvention;
 
@@ -192,4 +194,16 @@ pub struct CalibrationSpec {
 pub struct ModelsSpec {
     pub set: ModelSet,
     pub options: SelectionOptions,
+    /// Units fitted jointly as replicates of one sensor type (empty: none).
+    pub joint: Vec<String>,
+    /// Models at given parameters, evaluated on every static log.
+    pub evaluate: Vec<GivenModel>,
+}
+
+/// A model at given physical parameters (`[[models.evaluate]]`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GivenModel {
+    pub name: String,
+    /// The axes it describes, with their terms.
+    pub axes: Vec<(ChannelId, Vec<PhysicalTerm>)>,
 }

@@ -42,6 +42,29 @@ pub(crate) struct RawModels {
     pub seed: Option<u64>,
     /// Generated starting points per fit (default 12).
     pub starts: Option<Spanned<u32>>,
+    /// Units (at least two, with static logs at one rate) fitted jointly as replicates of one
+    /// sensor type, e.g. `["imu1", "imu2", "imu3", "imu4"]`.
+    pub joint: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Models at given parameters (datasheet, publication) evaluated on every static log.
+    pub evaluate: Option<Vec<Spanned<RawEvaluate>>>,
+}
+
+/// `[[models.evaluate]]`: a model at given physical parameters, per sensor or per axis, with
+/// the keys of a simulation's axis models.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEvaluate {
+    /// A short name for the outputs, e.g. `"datasheet"`.
+    pub name: Spanned<String>,
+    /// Per sensor, or per axis (`gyro_x`, …; these win over the sensor's).
+    pub gyro: Option<Spanned<RawAxisModel>>,
+    pub accel: Option<Spanned<RawAxisModel>>,
+    pub gyro_x: Option<Spanned<RawAxisModel>>,
+    pub gyro_y: Option<Spanned<RawAxisModel>>,
+    pub gyro_z: Option<Spanned<RawAxisModel>>,
+    pub accel_x: Option<Spanned<RawAxisModel>>,
+    pub accel_y: Option<Spanned<RawAxisModel>>,
+    pub accel_z: Option<Spanned<RawAxisModel>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -9,7 +9,7 @@ use crate::config::units::{Dimension, STANDARD_GRAVITY, parse_quantity_as};
 use crate::config::validate::Validator as SpanReporter;
 use crate::imu_log::{Axis, ChannelId, Sensor};
 use crate::sim::static_log::{AxisSpec, StaticSpec};
-use crate::stochastic::process::Process;
+use crate::stochastic::physical_model::{PhysicalTerm, processes};
 
 /// The dimensions of an axis model's parameters for one sensor.
 struct SensorDims {
@@ -106,24 +106,19 @@ pub(crate) fn static_spec(v: &mut SpanReporter, sim: Spanned<RawSimulate>) -> Op
             }
         },
     };
-    let per_axis = [
-        (Sensor::Gyro, Axis::X, &s.gyro_x, &s.gyro),
-        (Sensor::Gyro, Axis::Y, &s.gyro_y, &s.gyro),
-        (Sensor::Gyro, Axis::Z, &s.gyro_z, &s.gyro),
-        (Sensor::Accel, Axis::X, &s.accel_x, &s.accel),
-        (Sensor::Accel, Axis::Y, &s.accel_y, &s.accel),
-        (Sensor::Accel, Axis::Z, &s.accel_z, &s.accel),
-    ];
     let mut axes = Vec::new();
-    for (sensor, axis, own, shared) in per_axis {
-        if let Some(m) = own.as_ref().or(shared.as_ref()) {
-            let (bias, model) = axis_model(v, sensor, m.get_ref(), dt)?;
-            axes.push(AxisSpec {
-                id: ChannelId { sensor, axis },
-                bias,
-                model,
-            });
-        }
+    for (id, m) in per_axis_models(
+        [&s.gyro, &s.accel],
+        [
+            &s.gyro_x, &s.gyro_y, &s.gyro_z, &s.accel_x, &s.accel_y, &s.accel_z,
+        ],
+    ) {
+        let (bias, terms) = axis_model(v, id.sensor, m.get_ref())?;
+        axes.push(AxisSpec {
+            id,
+            bias,
+            model: processes(&terms, dt),
+        });
     }
     if axes.is_empty() {
         v.report(
@@ -142,13 +137,38 @@ pub(crate) fn static_spec(v: &mut SpanReporter, sim: Spanned<RawSimulate>) -> Op
     })
 }
 
-/// One axis: its bias [SI] and its processes (per sample at `dt`).
-fn axis_model(
+/// The model of each axis that has one, gyro x … accel z: the axis' own (`gyro_x`, …) or else
+/// its sensor's (`gyro`, `accel`).
+pub(crate) fn per_axis_models<'a>(
+    sensors: [&'a Option<Spanned<RawAxisModel>>; 2],
+    axes: [&'a Option<Spanned<RawAxisModel>>; 6],
+) -> Vec<(ChannelId, &'a Spanned<RawAxisModel>)> {
+    let mut out = Vec::new();
+    for (i, own) in axes.into_iter().enumerate() {
+        let (sensor, shared) = if i < 3 {
+            (Sensor::Gyro, sensors[0])
+        } else {
+            (Sensor::Accel, sensors[1])
+        };
+        if let Some(m) = own.as_ref().or(shared.as_ref()) {
+            out.push((
+                ChannelId {
+                    sensor,
+                    axis: [Axis::X, Axis::Y, Axis::Z][i % 3],
+                },
+                m,
+            ));
+        }
+    }
+    out
+}
+
+/// One axis: its bias [SI] and its error terms in physical units.
+pub(crate) fn axis_model(
     v: &mut SpanReporter,
     sensor: Sensor,
     m: &RawAxisModel,
-    dt: f64,
-) -> Option<(f64, Vec<Process>)> {
+) -> Option<(f64, Vec<PhysicalTerm>)> {
     let d = dims(sensor);
     let mut ok = true;
     let mut tau_ok = true;
@@ -160,29 +180,34 @@ fn axis_model(
     let bias = m.bias.as_ref().map_or(0.0, |b| q(v, b, d.bias, false));
     let mut model = Vec::new();
     if let Some(x) = &m.wn {
-        model.push(Process::white_noise_from_density(q(v, x, d.wn, true), dt));
+        model.push(PhysicalTerm::WhiteNoise {
+            density: q(v, x, d.wn, true),
+        });
     }
     if let Some(x) = &m.qn {
-        model.push(Process::quantization_from_coefficient(
-            q(v, x, d.qn, true),
-            dt,
-        ));
+        model.push(PhysicalTerm::Quantization {
+            coefficient: q(v, x, d.qn, true),
+        });
     }
     if let Some(x) = &m.rw {
-        model.push(Process::random_walk_from_coefficient(
-            q(v, x, d.rw, true),
-            dt,
-        ));
+        model.push(PhysicalTerm::RandomWalk {
+            coefficient: q(v, x, d.rw, true),
+        });
     }
     if let Some(x) = &m.dr {
-        model.push(Process::drift_from_slope(q(v, x, d.dr, false), dt));
+        model.push(PhysicalTerm::Drift {
+            slope: q(v, x, d.dr, false),
+        });
     }
     for gm in m.gm.iter().flatten() {
         let g = gm.get_ref();
         let sigma = q(v, &g.sigma, d.bias, true);
         let tau = q(v, &g.tau, Dimension::TIME, true);
         if tau > 0.0 {
-            model.push(Process::gauss_markov(1.0 / tau, sigma * sigma, dt));
+            model.push(PhysicalTerm::GaussMarkov {
+                beta_per_s: 1.0 / tau,
+                sigma,
+            });
         } else {
             v.report(g.tau.span(), "the correlation time must be positive", None);
             tau_ok = false;

@@ -165,7 +165,7 @@ impl Validator {
         let analysis = analysis_spec(self, raw.analysis, raw.contamination);
         let models = raw
             .models
-            .and_then(|m| models_spec(self, m, analysis.compat));
+            .and_then(|m| models_spec(self, m, analysis.compat, &units));
         Some(Pipeline {
             source_name: String::new(),
             base_dir: self.base_dir.clone(),

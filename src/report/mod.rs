@@ -2,5 +2,7 @@
 
 pub mod calibration;
 pub mod characterisation;
+pub mod comparison;
+pub mod evaluation;
 pub mod selection;
 pub mod units;

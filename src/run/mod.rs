@@ -15,10 +15,14 @@ use crate::config::Pipeline;
 use crate::io::error::IoError;
 use crate::io::imu::IngestReport;
 use crate::io::position::PositionReport;
+use crate::report::{comparison, selection};
 use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
 use crate::stages::characterise::{self, StageError};
+use crate::stages::evaluate::{self as evaluate_stage, EvaluateError};
 use crate::stages::ingest::{self, ChannelStats};
-use crate::stages::select::{self as select_stage, SelectError};
+use crate::stages::select::{self as select_stage, JointError, SelectError};
+use crate::stages::select::{ModelSelection, Replicate, axis_inputs, select_joint};
+use crate::stochastic::selection::AxisInput;
 use unit::{Artefact, UnitOutcome, UnitResults, run_unit};
 
 /// Why a run stopped.
@@ -37,6 +41,16 @@ pub enum RunError {
         #[source]
         source: SelectError,
     },
+    /// A model at given parameters could not be evaluated.
+    #[error("unit `{unit}`: {source}")]
+    Evaluation {
+        unit: String,
+        #[source]
+        source: EvaluateError,
+    },
+    /// The joint fit across units failed.
+    #[error(transparent)]
+    Joint(#[from] JointError),
     /// The calibration of a unit failed.
     #[error("unit `{unit}`: {source}")]
     Calibration {
@@ -95,16 +109,68 @@ pub struct RunSummary {
     pub characterise_stage_version: u32,
     pub calibrate_stage_version: u32,
     pub select_stage_version: u32,
+    pub evaluate_stage_version: u32,
     pub units: Vec<UnitSummary>,
     /// Human-readable rendering (also written as `summary.txt`).
     #[serde(skip)]
     pub text: String,
 }
 
-/// The stages that read several units' results.
-fn across_units(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
-    let _ = (results, p);
-    Ok(Vec::new())
+/// The stages that read several units' results: the joint fit of `[models] joint` and the
+/// comparison of the units' selections (artefacts under `across-units/`), with their text.
+fn across_units(
+    results: &[UnitResults],
+    p: &Pipeline,
+) -> Result<(Vec<Artefact>, String), RunError> {
+    let mut artefacts = Vec::new();
+    let Some(models) = &p.models else {
+        return Ok((artefacts, String::new()));
+    };
+    let dir = p.output.join("across-units");
+    let inputs: Vec<(&str, (Vec<AxisInput>, f64))> = results
+        .iter()
+        .filter(|r| models.joint.contains(&r.id))
+        .filter_map(|r| Some((r.id.as_str(), axis_inputs(r.characterisation.as_ref()?))))
+        .collect();
+    let joint = if inputs.len() >= 2 {
+        let replicates: Vec<Replicate<'_>> = inputs
+            .iter()
+            .map(|(unit, (axes, dt_s))| Replicate {
+                unit,
+                axes,
+                dt_s: *dt_s,
+            })
+            .collect();
+        let joint = select_joint(&replicates, models)?;
+        artefacts.push((
+            dir.join("joint_selection.json"),
+            serde_json::to_vec_pretty(&joint).expect("selection serialises"),
+        ));
+        for (name, table) in selection::tables(&joint) {
+            artefacts.push((
+                dir.join(format!("joint_{name}")),
+                table.to_text().into_bytes(),
+            ));
+        }
+        Some(joint)
+    } else {
+        None
+    };
+    let selections: Vec<(&str, &ModelSelection)> = results
+        .iter()
+        .filter_map(|r| Some((r.id.as_str(), r.selection.as_ref()?)))
+        .collect();
+    if selections.len() < 2 && joint.is_none() {
+        return Ok((artefacts, String::new()));
+    }
+    for (name, table) in comparison::tables(&selections, joint.as_ref()) {
+        artefacts.push((dir.join(name), table.to_text().into_bytes()));
+    }
+    let mut text = comparison::text(&selections, joint.as_ref(), &models.joint);
+    if let Some(j) = &joint {
+        text.push_str(&selection::text(j, &models.set.name));
+    }
+    Ok((artefacts, text))
 }
 
 /// Run a validated pipeline.
@@ -132,7 +198,8 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         artefacts.extend(o.artefacts);
         results.push(o.results);
     }
-    artefacts.extend(across_units(&results, p)?);
+    let (across, across_text) = across_units(&results, p)?;
+    artefacts.extend(across);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
     }
@@ -144,10 +211,11 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         characterise_stage_version: characterise::VERSION,
         calibrate_stage_version: calibrate_stage::VERSION,
         select_stage_version: select_stage::VERSION,
+        evaluate_stage_version: evaluate_stage::VERSION,
         units,
         text: String::new(),
     };
-    summary.text = text::render(&summary, p);
+    summary.text = text::render(&summary, p, &across_text);
     let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
     for (name, bytes) in [
         ("summary.json", json.as_slice()),

@@ -6,7 +6,7 @@ use super::RunSummary;
 use crate::config::Pipeline;
 
 /// The text summary: one block per unit, numbers with their units.
-pub(super) fn render(s: &RunSummary, p: &Pipeline) -> String {
+pub(super) fn render(s: &RunSummary, p: &Pipeline, across_units: &str) -> String {
     let mut t = String::new();
     let _ = writeln!(t, "{} — {}", s.pipeline, s.title);
     for u in &s.units {
@@ -81,6 +81,7 @@ pub(super) fn render(s: &RunSummary, p: &Pipeline) -> String {
             );
         }
     }
+    t.push_str(across_units);
     let _ = writeln!(t, "\nwritten: {}", p.output.join("summary.json").display());
     t
 }

@@ -8,11 +8,12 @@ use crate::config::Pipeline;
 use crate::config::pipeline::{CalibrationSource, ImuSource, UnitSpec};
 use crate::imu_log::Sensor;
 use crate::io::position::read_positions;
-use crate::report::{calibration, characterisation, selection};
+use crate::report::{calibration, characterisation, evaluation, selection};
 use crate::stages::calibrate::{self as calibrate_stage, calibrate};
 use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
+use crate::stages::evaluate::evaluate_given;
 use crate::stages::ingest::{channel_stats, load_imu};
-use crate::stages::select::{ModelSelection, select};
+use crate::stages::select::{ModelSelection, axis_inputs, select};
 
 /// A file to write: path and bytes.
 pub(super) type Artefact = (PathBuf, Vec<u8>);
@@ -25,7 +26,6 @@ pub(super) struct UnitOutcome {
 }
 
 /// The results of one unit that the stages across units read.
-#[expect(dead_code, reason = "read by the stages across units, being wired")]
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
@@ -115,7 +115,8 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             }
             let mut text = characterisation::text(&results);
             if let Some(models) = &p.models {
-                let chosen = select(&results, models).map_err(|source| RunError::Selection {
+                let (axes, dt_s) = axis_inputs(&results);
+                let chosen = select(&axes, dt_s, models).map_err(|source| RunError::Selection {
                     unit: u.id.clone(),
                     source,
                 })?;
@@ -127,6 +128,22 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
                     artefacts.push((dir.join(name), table.to_text().into_bytes()));
                 }
                 text.push_str(&selection::text(&chosen, &models.set.name));
+                if !models.evaluate.is_empty() {
+                    let given = evaluate_given(&axes, dt_s, models).map_err(|source| {
+                        RunError::Evaluation {
+                            unit: u.id.clone(),
+                            source,
+                        }
+                    })?;
+                    artefacts.push((
+                        dir.join("evaluation.json"),
+                        serde_json::to_vec_pretty(&given).expect("evaluation serialises"),
+                    ));
+                    for (name, table) in evaluation::tables(&given, &axes, dt_s) {
+                        artefacts.push((dir.join(name), table.to_text().into_bytes()));
+                    }
+                    text.push_str(&evaluation::text(&given));
+                }
                 selected = Some(chosen);
             }
             characterised = Some(results);

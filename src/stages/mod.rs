@@ -3,5 +3,6 @@
 
 pub mod calibrate;
 pub mod characterise;
+pub mod evaluate;
 pub mod ingest;
 pub mod select;

@@ -10,6 +10,7 @@ pub mod contamination;
 pub mod distributions;
 pub mod gmwm;
 pub mod model;
+pub mod physical_model;
 pub mod process;
 pub mod selection;
 pub mod wavelet;

@@ -1,0 +1,173 @@
+//! The evaluation of models at given parameters (`[[models.evaluate]]`: a datasheet, a
+//! publication): on each axis they describe, the GMWM objective and the implied wavelet
+//! variance of the given parameters, beside the GMWM fit of the same structure (started from
+//! the given parameters too, so its objective is never the larger).
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::pipeline::{GivenModel, ModelsSpec};
+use crate::imu_log::ChannelId;
+use crate::stochastic::gmwm::{self, Evaluation, GmwmError, GmwmFit, WvData};
+use crate::stochastic::model::Model;
+use crate::stochastic::physical_model::processes;
+use crate::stochastic::process::Process;
+use crate::stochastic::selection::AxisInput;
+
+/// Version of this stage's algorithm; bump when its outputs would change.
+pub const VERSION: u32 = 1;
+
+/// Why a given model could not be evaluated.
+#[derive(Debug, thiserror::Error)]
+#[error("model `{name}` on {channel}: {message}")]
+pub struct EvaluateError {
+    pub name: String,
+    pub channel: ChannelId,
+    pub message: String,
+}
+
+/// A given model on one axis.
+#[derive(Clone, Debug, Serialize)]
+pub struct GivenEvaluation {
+    /// The name in the pipeline.
+    pub name: String,
+    pub channel: ChannelId,
+    /// The structure of the given terms.
+    pub model: Model,
+    /// The given terms as per-sample processes at the log's rate.
+    pub processes: Vec<Process>,
+    /// Objective and implied WV at the given parameters.
+    pub given: Evaluation,
+    /// The GMWM fit of the same structure on the same wavelet variance.
+    pub fitted: GmwmFit,
+}
+
+/// Evaluate every given model on the axes it describes that have a wavelet variance
+/// (sampling interval `dt_s` [s]); axes in parallel.
+///
+/// # Errors
+/// [`EvaluateError`] when a structure cannot be fitted from the levels available.
+pub fn evaluate_given(
+    axes: &[AxisInput],
+    dt_s: f64,
+    spec: &ModelsSpec,
+) -> Result<Vec<GivenEvaluation>, EvaluateError> {
+    let jobs: Vec<(&GivenModel, ChannelId, &Vec<_>, &AxisInput)> = spec
+        .evaluate
+        .iter()
+        .flat_map(|g| {
+            g.axes.iter().filter_map(move |(channel, terms)| {
+                let axis = axes.iter().find(|a| a.channel == *channel)?;
+                Some((g, *channel, terms, axis))
+            })
+        })
+        .collect();
+    jobs.par_iter()
+        .map(|(g, channel, terms, axis)| {
+            let fail = |e: GmwmError| EvaluateError {
+                name: g.name.clone(),
+                channel: *channel,
+                message: e.to_string(),
+            };
+            let processes = processes(terms, dt_s);
+            let kinds: Vec<_> = processes.iter().map(Process::kind).collect();
+            let model = Model::from_kinds(&kinds).map_err(|e| fail(e.into()))?;
+            let given = gmwm::evaluate(&processes, std::slice::from_ref(&axis.wv)).map_err(fail)?;
+            let data = WvData::new(&axis.wv).map_err(fail)?;
+            let fitted = gmwm::fit_data(
+                &model,
+                &data,
+                &spec.options.fit,
+                std::slice::from_ref(&processes),
+            )
+            .map_err(fail)?;
+            Ok(GivenEvaluation {
+                name: g.name.clone(),
+                channel: *channel,
+                model,
+                processes,
+                given,
+                fitted,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::pipeline::GivenModel;
+    use crate::imu_log::{Axis, Sensor};
+    use crate::stochastic::model::ModelSet;
+    use crate::stochastic::physical_model::PhysicalTerm;
+    use crate::stochastic::selection::SelectionOptions;
+    use crate::test_data::synthetic_wv;
+
+    fn spec(terms: Vec<PhysicalTerm>) -> ModelsSpec {
+        ModelsSpec {
+            set: ModelSet::from_strings(&["GM+WN"]).unwrap(),
+            options: SelectionOptions::default(),
+            joint: Vec::new(),
+            evaluate: vec![GivenModel {
+                name: "sheet".into(),
+                axes: vec![(
+                    ChannelId {
+                        sensor: Sensor::Gyro,
+                        axis: Axis::X,
+                    },
+                    terms,
+                )],
+            }],
+        }
+    }
+
+    #[test]
+    fn true_parameters_reach_zero_and_wrong_ones_lose_to_the_fit() {
+        let dt = 0.01;
+        let truth = [
+            PhysicalTerm::WhiteNoise { density: 1e-3 },
+            PhysicalTerm::GaussMarkov {
+                beta_per_s: 0.05,
+                sigma: 2e-4,
+            },
+        ];
+        let channel = ChannelId {
+            sensor: Sensor::Gyro,
+            axis: Axis::X,
+        };
+        // A noise-free WV implied by the truth: the objective at the truth is zero.
+        let axes = [AxisInput {
+            channel,
+            wv: synthetic_wv(&processes(&truth, dt), 1 << 20, 16),
+        }];
+        let exact = evaluate_given(&axes, dt, &spec(truth.to_vec())).unwrap();
+        assert_eq!(exact.len(), 1);
+        assert_eq!(exact[0].model.to_string(), "GM+WN");
+        assert!(
+            exact[0].given.objective < 1e-20,
+            "{}",
+            exact[0].given.objective
+        );
+        assert!(exact[0].fitted.objective <= 1e-12);
+        // A datasheet twice too noisy is worse than the fit of its own structure, and its
+        // implied WV is 4× the truth at level 1 where white noise dominates.
+        let noisy = [PhysicalTerm::WhiteNoise { density: 2e-3 }, truth[1]];
+        let e = &evaluate_given(&axes, dt, &spec(noisy.to_vec())).unwrap()[0];
+        assert!(e.given.objective > 1e3 * e.fitted.objective.max(1e-12));
+        let ratio = e.given.implied.total[0] / axes[0].wv.variance[0];
+        assert!((3.5..4.0).contains(&ratio), "{ratio}");
+        // Axes the model does not describe are skipped.
+        let other = [AxisInput {
+            channel: ChannelId {
+                sensor: Sensor::Accel,
+                axis: Axis::Y,
+            },
+            wv: axes[0].wv.clone(),
+        }];
+        assert!(
+            evaluate_given(&other, dt, &spec(noisy.to_vec()))
+                .unwrap()
+                .is_empty()
+        );
+    }
+}
