@@ -69,6 +69,41 @@ pub struct ChannelId {
     pub axis: Axis,
 }
 
+impl ChannelId {
+    /// The six channels, gyro x … accel z.
+    pub const ALL: [ChannelId; 6] = [
+        ChannelId {
+            sensor: Sensor::Gyro,
+            axis: Axis::X,
+        },
+        ChannelId {
+            sensor: Sensor::Gyro,
+            axis: Axis::Y,
+        },
+        ChannelId {
+            sensor: Sensor::Gyro,
+            axis: Axis::Z,
+        },
+        ChannelId {
+            sensor: Sensor::Accel,
+            axis: Axis::X,
+        },
+        ChannelId {
+            sensor: Sensor::Accel,
+            axis: Axis::Y,
+        },
+        ChannelId {
+            sensor: Sensor::Accel,
+            axis: Axis::Z,
+        },
+    ];
+
+    /// The channel named like its display, e.g. `gyro_x`.
+    pub fn from_name(name: &str) -> Option<ChannelId> {
+        Self::ALL.into_iter().find(|c| c.to_string() == name)
+    }
+}
+
 impl std::fmt::Display for ChannelId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}_{}", self.sensor.name(), self.axis.name())

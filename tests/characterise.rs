@@ -48,6 +48,8 @@ name = "compat"
 compat = "simts"
 acf = {{ enabled = false }}
 wavelet = {{ levels = "tables" }}
+[contamination]
+wv = "classical"
 [[unit]]
 id = "imu1"
 [unit.static]
@@ -55,8 +57,21 @@ path = "{}"
 rate_hz = 100
 gyro = {{ columns = ["gyro_x_deg_per_s", "gyro_y_deg_per_s", "gyro_z_deg_per_s"], unit = "deg/s" }}
 accel = {{ columns = ["accel_x_g", "accel_y_g", "accel_z_g"], unit = "g" }}
+# The same WV as the R package computed it, read from its table.
+[[unit]]
+id = "published"
+[unit.wv]
+path = "{}"
+rate_hz = 100
+samples = 1000000
+axis_column = "axis"
+axes = {{ gyro_x = "Gyro.X", gyro_y = "Gyro.Y", gyro_z = "Gyro.Z", accel_x = "Accel.X", accel_y = "Accel.Y", accel_z = "Accel.Z" }}
+unit = {{ gyro = "deg/s", accel = "g" }}
+[models]
+models = ["GM+WN", "2GM+WN", "2GM+WN+RW"]
 "#,
-        data.join("static/adis16405/imu1.csv.gz").display()
+        data.join("static/adis16405/imu1.csv.gz").display(),
+        data.join("published-tables/adis_wv.csv").display()
     );
     let dir = run_text(&toml);
     let out = dir.path().join("out/imu1");
@@ -112,6 +127,35 @@ accel = {{ columns = ["accel_x_g", "accel_y_g", "accel_z_g"], unit = "g" }}
             let (a, b) = (get(row, &h, mine), get(p, &ph, theirs) * si * si);
             assert!(rel(a, b) < 1e-9, "{ch} level {level} {mine}: {a} vs {b}");
         }
+    }
+    // The GMWM on the published table equals the GMWM on our WV of the raw log: the same
+    // ranking and, per model and axis, the same objective and parameters.
+    let (h, ours) = csv(&out.join("ranking.csv"));
+    let (h2, theirs) = csv(&dir.path().join("out/published/ranking.csv"));
+    assert_eq!(ours.len(), 6 * 3);
+    assert_eq!(theirs.len(), ours.len());
+    for (a, b) in ours.iter().zip(&theirs) {
+        assert_eq!(a[col(&h, "channel")], b[col(&h2, "channel")]);
+        assert_eq!(a[col(&h, "rank")], b[col(&h2, "rank")], "{a:?} vs {b:?}");
+        let (x, y): (f64, f64) = (
+            a[col(&h, "objective")].parse().unwrap(),
+            b[col(&h2, "objective")].parse().unwrap(),
+        );
+        assert!(rel(x, y) < 1e-5, "{a:?} vs {b:?}");
+    }
+    let (h, ours) = csv(&out.join("selected_model.csv"));
+    let (_, theirs) = csv(&dir.path().join("out/published/selected_model.csv"));
+    assert_eq!(ours.len(), theirs.len());
+    for (a, b) in ours.iter().zip(&theirs) {
+        let (x, y): (f64, f64) = (
+            a[col(&h, "value_si")].parse().unwrap(),
+            b[col(&h, "value_si")].parse().unwrap(),
+        );
+        // (A white noise the fit drives to zero is zero in both.)
+        assert!(
+            (x - y).abs() <= 1e-4 * x.abs().max(y.abs()),
+            "{a:?} vs {b:?}"
+        );
     }
 }
 

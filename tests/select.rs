@@ -198,3 +198,37 @@ fn joint_and_evaluate_errors_are_located() {
         assert!(err.contains(fragment), "missing {fragment:?} in {err}");
     }
 }
+
+#[test]
+fn wv_table_mistakes_are_located() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("wv.csv"),
+        "scale_s,variance,ci_low,ci_high\n",
+    )
+    .unwrap();
+    let p = r#"[pipeline]
+name = "wv"
+[[unit]]
+id = "w"
+[unit.wv]
+path = "wv.csv"
+rate_hz = 100
+samples = 1000
+scale_unit = "seconds"
+axes = { gyro_q = "x" }
+unit = { gyro = "m/s" }
+"#;
+    std::fs::write(dir.path().join("p.toml"), p).unwrap();
+    let o = driftlab(dir.path(), &["check", "p.toml"]);
+    let (_, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    for fragment in [
+        "unknown scale unit `seconds`",
+        "unknown channel `gyro_q`",
+        "did you mean `gyro_x`?",
+        "p.toml:11:",
+    ] {
+        assert!(err.contains(fragment), "missing {fragment:?} in {err}");
+    }
+}

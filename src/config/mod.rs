@@ -11,6 +11,7 @@ mod schema;
 mod simulate;
 pub mod units;
 mod validate;
+mod wv_input;
 
 use std::path::Path;
 

@@ -165,9 +165,9 @@ fn joint(
                     Some(format!("{help}units: {}", ids.join(", "))),
                 );
             }
-            Some(u) if u.static_log.is_none() => v.report(
+            Some(u) if u.static_log.is_none() && u.wv.is_none() => v.report(
                 id.span(),
-                format!("unit `{name}` has no static log to fit"),
+                format!("unit `{name}` has no static log or wavelet variance to fit"),
                 None,
             ),
             Some(_) if out.contains(name) => {

@@ -9,6 +9,7 @@ use crate::calibration::{FitMethod, Orientation};
 use crate::imu_log::ChannelId;
 use crate::io::imu::ImuFileSpec;
 use crate::io::position::PositionFileSpec;
+use crate::io::wv_table::WvFileSpec;
 use crate::sim::calibration::CalibrationRunSpec;
 use crate::sim::static_log::StaticSpec;
 use crate::stochastic::acf::GmFitOptions;
@@ -52,6 +53,8 @@ pub struct UnitSpec {
     pub gnss: Option<PositionFileSpec>,
     pub reference: Option<PositionFileSpec>,
     pub calibration: Option<CalibrationSpec>,
+    /// A precomputed wavelet variance (instead of a static log).
+    pub wv: Option<WvFileSpec>,
 }
 
 /// The unit a file declared for a sensor, for reporting values the way the user knows them.

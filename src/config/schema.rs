@@ -203,6 +203,39 @@ pub(crate) struct RawUnit {
     pub gnss: Option<Spanned<RawPositionSource>>,
     pub reference: Option<Spanned<RawPositionSource>>,
     pub calibration: Option<Spanned<RawCalibration>>,
+    /// A precomputed wavelet variance (instead of a static log), e.g. from the R packages.
+    pub wv: Option<Spanned<RawWvInput>>,
+}
+
+/// `[unit.wv]`: a wavelet-variance table (columns `variance`, `ci_low`, `ci_high` and a scale).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawWvInput {
+    pub path: Spanned<String>,
+    /// Sampling rate of the series the WV was computed from [Hz].
+    pub rate_hz: Spanned<f64>,
+    /// Length of that series [samples] (degrees of freedom, bootstraps).
+    pub samples: Spanned<u64>,
+    /// The scale column (default `scale_s`) and its unit: `"s"` (default) or `"samples"`.
+    pub scale_column: Option<String>,
+    pub scale_unit: Option<Spanned<String>>,
+    /// Confidence level of the intervals in the table (default 0.95).
+    pub confidence: Option<Spanned<f64>>,
+    /// A text column naming each row's axis, when the table holds several axes.
+    pub axis_column: Option<String>,
+    /// Channel → its value in `axis_column` (or, without it, the one channel of the table),
+    /// e.g. `{ gyro_x = "Gyro.X" }`.
+    pub axes: Spanned<std::collections::BTreeMap<String, Spanned<String>>>,
+    /// The signal's unit per sensor; the variances are in its square, e.g. `{ gyro = "deg/s" }`.
+    pub unit: RawSensorUnits,
+}
+
+/// A unit per sensor type.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSensorUnits {
+    pub gyro: Option<Spanned<String>>,
+    pub accel: Option<Spanned<String>>,
 }
 
 /// `[unit.calibration]`: six-position accelerometer and rate-table gyroscope tests, from a log

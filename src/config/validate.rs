@@ -23,6 +23,7 @@ use crate::config::schema::{
 };
 use crate::config::simulate::static_spec;
 use crate::config::units::{Dimension, parse_unit, suggest};
+use crate::config::wv_input::wv_input;
 use crate::imu_log::{Axis, Sensor};
 use crate::io::imu::{
     DuplicatePolicy, GapPolicy, ImuFileSpec, IngestPolicy, NonFinitePolicy, SensorColumns, TimeSpec,
@@ -180,16 +181,24 @@ impl Validator {
 
     fn unit(&mut self, u: RawUnit, span: Range<usize>) -> Option<UnitSpec> {
         let id = u.id.get_ref().clone();
-        if u.static_log.is_none() && u.dynamic.is_none() {
+        if u.static_log.is_none() && u.dynamic.is_none() && u.wv.is_none() {
             self.err(
                 span,
                 format!("unit `{id}` has no IMU source"),
                 Some(
-                    "add a `[unit.static]` (or `[unit.dynamic]`) table with `path` or `simulate`"
+                    "add a `[unit.static]` (or `[unit.dynamic]`) table with `path` or `simulate`, or a `[unit.wv]` table"
                         .into(),
                 ),
             );
         }
+        if let (Some(_), Some(w)) = (&u.static_log, &u.wv) {
+            self.err(
+                w.span(),
+                format!("unit `{id}` has both a static log and a `[unit.wv]` table"),
+                Some("the wavelet variance comes from one of them: remove one".into()),
+            );
+        }
+        let wv = u.wv.and_then(|w| wv_input(self, w));
         let static_log = u
             .static_log
             .and_then(|s| self.imu_source(s, STATIC_MIN_SAMPLES, true));
@@ -207,6 +216,7 @@ impl Validator {
             gnss,
             reference,
             calibration,
+            wv,
         })
     }
 

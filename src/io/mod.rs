@@ -8,3 +8,4 @@ pub mod imu;
 pub mod position;
 pub mod rtklib_pos;
 pub(crate) mod table;
+pub mod wv_table;

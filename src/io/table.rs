@@ -43,6 +43,16 @@ pub(crate) struct NumericTable {
     /// Line number (1-based) of data row 0 in the file, for located messages. `None` for
     /// Parquet, where row numbers are reported instead.
     pub first_data_line: Option<usize>,
+    /// With a row filter: the 0-based data row of the file each kept row came from.
+    pub kept_rows: Option<Vec<usize>>,
+}
+
+/// Keep only the rows whose text column `column` equals `value` (e.g. `axis = "Gyro.X"` in a
+/// table of several axes).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct RowFilter {
+    pub column: String,
+    pub value: String,
 }
 
 impl NumericTable {
@@ -54,7 +64,17 @@ impl NumericTable {
     /// A location for data row `row` (0-based): its 1-based file line for text files, or
     /// `row + 1` for Parquet.
     pub(crate) fn line_of(&self, row: usize) -> usize {
+        let row = self.kept_rows.as_ref().map_or(row, |k| k[row]);
         self.first_data_line.map_or(row + 1, |l| l + row)
+    }
+
+    /// Keep the rows where `keep` is true.
+    fn retain(&mut self, keep: &[bool]) {
+        for c in &mut self.columns {
+            let mut k = keep.iter();
+            c.retain(|_| *k.next().expect("one flag per row"));
+        }
+        self.kept_rows = Some((0..keep.len()).filter(|&i| keep[i]).collect());
     }
 }
 
@@ -64,6 +84,82 @@ pub(crate) fn read_numeric_columns(path: &Path, wanted: &[&str]) -> Result<Numer
         TableFormat::Csv => read_csv(path, wanted),
         TableFormat::Parquet => read_parquet(path, wanted),
     }
+}
+
+/// Read the named columns of the rows that pass `filter`; an error when none does, naming
+/// the values the filter column holds.
+pub(crate) fn read_filtered_columns(
+    path: &Path,
+    wanted: &[&str],
+    filter: &RowFilter,
+) -> Result<NumericTable, IoError> {
+    let texts = read_text_column(path, &filter.column)?;
+    let mut table = read_numeric_columns(path, wanted)?;
+    let keep: Vec<bool> = texts.iter().map(|t| *t == filter.value).collect();
+    if !keep.contains(&true) {
+        let mut seen: Vec<&str> = texts.iter().map(String::as_str).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        let shown: Vec<&str> = seen.iter().take(12).copied().collect();
+        return Err(IoError::file(
+            path,
+            format!(
+                "no row has `{}` = `{}`; it holds: {}",
+                filter.column,
+                filter.value,
+                shown.join(", ")
+            ),
+        ));
+    }
+    table.retain(&keep);
+    Ok(table)
+}
+
+/// One column read as text (every row).
+fn read_text_column(path: &Path, name: &str) -> Result<Vec<String>, IoError> {
+    let fail = |e: PolarsError| IoError::file(path, format!("column `{name}`: {e}"));
+    let df = match TableFormat::from_path(path) {
+        TableFormat::Csv => {
+            let bytes = text_bytes(path)?;
+            let header_end = bytes
+                .iter()
+                .position(|&b| b == b'\n')
+                .unwrap_or(bytes.len());
+            let names = header_names(&String::from_utf8_lossy(&bytes[..header_end]));
+            let i = find_column(&names, name).ok_or_else(|| missing_column(path, name, &names))?;
+            let schema: Schema = (0..names.len())
+                .map(|k| Field::new(format!("c{k}").into(), DataType::String))
+                .collect();
+            let df = CsvReadOptions::default()
+                .with_has_header(false)
+                .with_skip_rows(1)
+                .with_schema(Some(Arc::new(schema)))
+                .with_projection(Some(Arc::new(vec![i])))
+                .into_reader_with_file_handle(Cursor::new(bytes.as_slice()))
+                .finish()
+                .map_err(fail)?;
+            df.column(&format!("c{i}")).map_err(fail)?.clone()
+        }
+        TableFormat::Parquet => {
+            let pl_path = PlRefPath::try_from_path(path).map_err(fail)?;
+            let mut lf =
+                LazyFrame::scan_parquet(pl_path, ScanArgsParquet::default()).map_err(fail)?;
+            let names: Vec<String> = lf
+                .collect_schema()
+                .map_err(fail)?
+                .iter_names()
+                .map(|n| n.to_string())
+                .collect();
+            let i = find_column(&names, name).ok_or_else(|| missing_column(path, name, &names))?;
+            let df = lf
+                .select([col(names[i].as_str()).cast(DataType::String).alias("t")])
+                .collect()
+                .map_err(fail)?;
+            df.column("t").map_err(fail)?.clone()
+        }
+    };
+    let ca = df.str().map_err(fail)?;
+    Ok(ca.iter().map(|v| v.unwrap_or("").to_owned()).collect())
 }
 
 /// The bytes of a text file, gunzipped when they start with the gzip magic number.
@@ -205,6 +301,7 @@ fn read_csv(path: &Path, wanted: &[&str]) -> Result<NumericTable, IoError> {
     Ok(NumericTable {
         columns,
         first_data_line: Some(2),
+        kept_rows: None,
     })
 }
 
@@ -310,6 +407,7 @@ fn read_parquet(path: &Path, wanted: &[&str]) -> Result<NumericTable, IoError> {
     Ok(NumericTable {
         columns,
         first_data_line: None,
+        kept_rows: None,
     })
 }
 
@@ -403,6 +501,37 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("Did you mean `gyro_x_deg_per_s`?"), "{e}");
+    }
+
+    #[test]
+    fn a_text_column_filters_rows_and_keeps_their_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(
+            &dir,
+            "wv.csv",
+            "axis,scale,v\nGyro.X,2,0.5\nGyro.Y,2,0.7\nGyro.X,4,0.3\n",
+        );
+        let f = |value: &str| RowFilter {
+            column: "axis".into(),
+            value: value.into(),
+        };
+        let t = read_filtered_columns(&p, &["scale", "v"], &f("Gyro.Y")).unwrap();
+        assert_eq!(t.columns, vec![vec![2.0], vec![0.7]]);
+        // The kept row is line 3 of the file.
+        assert_eq!(t.line_of(0), 3);
+        let e = read_filtered_columns(&p, &["scale"], &f("Gyro.Z")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("no row has `axis` = `Gyro.Z`; it holds: Gyro.X, Gyro.Y"),
+            "{e}"
+        );
+        let t = read_filtered_columns(&p, &["v"], &f("Gyro.X")).unwrap();
+        assert_eq!(t.columns, vec![vec![0.5, 0.3]]);
+        assert_eq!((t.line_of(0), t.line_of(1)), (2, 4));
+        // A bad number is reported at its line, whichever rows are kept.
+        let bad = write(&dir, "bad.csv", "axis,v\nGyro.X,0.5\nGyro.Y,x\n");
+        let e = read_filtered_columns(&bad, &["v"], &f("Gyro.X")).unwrap_err();
+        assert!(e.to_string().contains("bad.csv:3"), "{e}");
     }
 
     #[test]

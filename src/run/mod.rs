@@ -21,7 +21,7 @@ use crate::stages::characterise::{self, StageError};
 use crate::stages::evaluate::{self as evaluate_stage, EvaluateError};
 use crate::stages::ingest::{self, ChannelStats};
 use crate::stages::select::{self as select_stage, JointError, SelectError};
-use crate::stages::select::{ModelSelection, Replicate, axis_inputs, select_joint};
+use crate::stages::select::{ModelSelection, Replicate, select_joint};
 use crate::stochastic::selection::AxisInput;
 use unit::{Artefact, UnitOutcome, UnitResults, run_unit};
 
@@ -94,6 +94,9 @@ pub struct UnitSummary {
     pub calibrated: Vec<&'static str>,
     #[serde(skip)]
     pub calibration_text: Option<String>,
+    /// Text of the model selection (and of models at given parameters), if any.
+    #[serde(skip)]
+    pub selection_text: Option<String>,
     pub imu: Vec<ImuSourceSummary>,
     /// GNSS and reference logs, with their role.
     pub positions: Vec<(String, PositionReport)>,
@@ -127,10 +130,10 @@ fn across_units(
         return Ok((artefacts, String::new()));
     };
     let dir = p.output.join("across-units");
-    let inputs: Vec<(&str, (Vec<AxisInput>, f64))> = results
+    let inputs: Vec<(&str, &(Vec<AxisInput>, f64))> = results
         .iter()
         .filter(|r| models.joint.contains(&r.id))
-        .filter_map(|r| Some((r.id.as_str(), axis_inputs(r.characterisation.as_ref()?))))
+        .filter_map(|r| Some((r.id.as_str(), r.gmwm_input.as_ref()?)))
         .collect();
     let joint = if inputs.len() >= 2 {
         let replicates: Vec<Replicate<'_>> = inputs

@@ -60,6 +60,9 @@ pub(super) fn render(s: &RunSummary, p: &Pipeline, across_units: &str) -> String
                 t.push_str(text);
             }
         }
+        if let Some(text) = &u.selection_text {
+            t.push_str(text);
+        }
         for (role, r) in &u.positions {
             let q: Vec<String> = r
                 .by_quality

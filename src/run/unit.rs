@@ -1,19 +1,21 @@
 //! One unit through its stages: calibration, ingestion of its logs (calibrated where asked),
 //! characterisation of its static log and the model selection.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::{ImuSourceSummary, RunError, UnitSummary};
 use crate::config::Pipeline;
-use crate::config::pipeline::{CalibrationSource, ImuSource, UnitSpec};
+use crate::config::pipeline::{CalibrationSource, ImuSource, ModelsSpec, UnitSpec};
 use crate::imu_log::Sensor;
 use crate::io::position::read_positions;
+use crate::io::wv_table::read_wv;
 use crate::report::{calibration, characterisation, evaluation, selection};
 use crate::stages::calibrate::{self as calibrate_stage, calibrate};
-use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
+use crate::stages::characterise::{characterise, kalibr_yaml};
 use crate::stages::evaluate::evaluate_given;
 use crate::stages::ingest::{channel_stats, load_imu};
 use crate::stages::select::{ModelSelection, axis_inputs, select};
+use crate::stochastic::selection::AxisInput;
 
 /// A file to write: path and bytes.
 pub(super) type Artefact = (PathBuf, Vec<u8>);
@@ -29,8 +31,8 @@ pub(super) struct UnitOutcome {
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
-    /// The characterisation of the static log, if the unit has one.
-    pub characterisation: Option<Vec<ChannelResult>>,
+    /// The wavelet variance per axis the GMWM used and the sampling interval [s], if any.
+    pub gmwm_input: Option<(Vec<AxisInput>, f64)>,
     /// The model selection on the static log, if the pipeline has `[models]`.
     pub selection: Option<ModelSelection>,
 }
@@ -61,7 +63,6 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
     };
     let mut calibrated = Vec::new();
     let mut characterised = None;
-    let mut selected = None;
     for (role, source) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
         let Some(source) = source else { continue };
         tracing::info!(unit = %u.id, role, "ingesting");
@@ -113,39 +114,7 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             if let Some(yaml) = kalibr_yaml(&results, 1.0 / log.dt_s) {
                 artefacts.push((dir.join("kalibr_imu.yaml"), yaml.into_bytes()));
             }
-            let mut text = characterisation::text(&results);
-            if let Some(models) = &p.models {
-                let (axes, dt_s) = axis_inputs(&results);
-                let chosen = select(&axes, dt_s, models).map_err(|source| RunError::Selection {
-                    unit: u.id.clone(),
-                    source,
-                })?;
-                artefacts.push((
-                    dir.join("selection.json"),
-                    serde_json::to_vec_pretty(&chosen).expect("selection serialises"),
-                ));
-                for (name, table) in selection::tables(&chosen) {
-                    artefacts.push((dir.join(name), table.to_text().into_bytes()));
-                }
-                text.push_str(&selection::text(&chosen, &models.set.name));
-                if !models.evaluate.is_empty() {
-                    let given = evaluate_given(&axes, dt_s, models).map_err(|source| {
-                        RunError::Evaluation {
-                            unit: u.id.clone(),
-                            source,
-                        }
-                    })?;
-                    artefacts.push((
-                        dir.join("evaluation.json"),
-                        serde_json::to_vec_pretty(&given).expect("evaluation serialises"),
-                    ));
-                    for (name, table) in evaluation::tables(&given, &axes, dt_s) {
-                        artefacts.push((dir.join(name), table.to_text().into_bytes()));
-                    }
-                    text.push_str(&evaluation::text(&given));
-                }
-                selected = Some(chosen);
-            }
+            let text = characterisation::text(&results);
             characterised = Some(results);
             Some(text)
         } else {
@@ -162,6 +131,38 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             characterisation_text,
         });
     }
+    // The GMWM's input: the characterised static log, or a given wavelet-variance table.
+    let gmwm_input = match (&characterised, &u.wv) {
+        (Some(results), _) => Some(axis_inputs(results)),
+        (None, Some(spec)) => {
+            let axes = read_wv(spec)?
+                .into_iter()
+                .map(|(channel, wv)| AxisInput { channel, wv })
+                .collect();
+            Some((axes, spec.dt_s))
+        }
+        (None, None) => None,
+    };
+    let (selected, selection_text) = match (&p.models, &gmwm_input) {
+        (Some(models), Some((axes, dt_s))) => {
+            let (chosen, mut text) =
+                select_and_evaluate(u, models, axes, *dt_s, &dir, &mut artefacts)?;
+            if let Some(spec) = &u.wv {
+                text.insert_str(
+                    0,
+                    &format!(
+                        "  wavelet variance given: {} ({} axes, {} samples at {:.3} Hz)\n",
+                        spec.path.display(),
+                        axes.len(),
+                        spec.samples,
+                        1.0 / spec.dt_s
+                    ),
+                );
+            }
+            (Some(chosen), Some(text))
+        }
+        _ => (None, None),
+    };
     let mut positions = Vec::new();
     for (role, source) in [("gnss", &u.gnss), ("reference", &u.reference)] {
         if let Some(spec) = source {
@@ -174,14 +175,54 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             id: u.id.clone(),
             calibrated,
             calibration_text: calibration.map(|(_, r)| calibration::text(&r)),
+            selection_text,
             imu,
             positions,
         },
         artefacts,
         results: UnitResults {
             id: u.id.clone(),
-            characterisation: characterised,
+            gmwm_input,
             selection: selected,
         },
     })
+}
+
+/// The model selection on a unit's wavelet variances and the evaluation of the given models,
+/// their artefacts pushed; returns the selection and its text.
+fn select_and_evaluate(
+    u: &UnitSpec,
+    models: &ModelsSpec,
+    axes: &[AxisInput],
+    dt_s: f64,
+    dir: &Path,
+    artefacts: &mut Vec<Artefact>,
+) -> Result<(ModelSelection, String), RunError> {
+    let chosen = select(axes, dt_s, models).map_err(|source| RunError::Selection {
+        unit: u.id.clone(),
+        source,
+    })?;
+    artefacts.push((
+        dir.join("selection.json"),
+        serde_json::to_vec_pretty(&chosen).expect("selection serialises"),
+    ));
+    for (name, table) in selection::tables(&chosen) {
+        artefacts.push((dir.join(name), table.to_text().into_bytes()));
+    }
+    let mut text = selection::text(&chosen, &models.set.name);
+    if !models.evaluate.is_empty() {
+        let given = evaluate_given(axes, dt_s, models).map_err(|source| RunError::Evaluation {
+            unit: u.id.clone(),
+            source,
+        })?;
+        artefacts.push((
+            dir.join("evaluation.json"),
+            serde_json::to_vec_pretty(&given).expect("evaluation serialises"),
+        ));
+        for (name, table) in evaluation::tables(&given, axes, dt_s) {
+            artefacts.push((dir.join(name), table.to_text().into_bytes()));
+        }
+        text.push_str(&evaluation::text(&given));
+    }
+    Ok((chosen, text))
 }

@@ -357,14 +357,17 @@ fn lane_sum(acc: [f64; LANES]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
+/// At level `j` of a series of `n` samples: the number of brick-walled coefficients
+/// M_j = n − 2^j + 1 and the "eta3" degrees of freedom η_j = max(M_j / 2^j, 1).
+pub fn eta3_dof(n: usize, j: u32) -> (usize, f64) {
+    let m = n - (1usize << j) + 1;
+    (m, (m as f64 / f64::from(j).exp2()).max(1.0))
+}
+
 fn with_eta3_intervals(kind: WvKind, n: usize, variance: Vec<f64>, alpha: f64) -> WaveletVariance {
     let levels: Vec<u32> = (1..=variance.len() as u32).collect();
-    let coefficients: Vec<usize> = levels.iter().map(|&j| n - (1usize << j) + 1).collect();
-    let dof: Vec<f64> = levels
-        .iter()
-        .zip(&coefficients)
-        .map(|(&j, &m)| (m as f64 / f64::from(j).exp2()).max(1.0))
-        .collect();
+    let (coefficients, dof): (Vec<usize>, Vec<f64>) =
+        levels.iter().map(|&j| eta3_dof(n, j)).unzip();
     let mut ci_low = Vec::with_capacity(variance.len());
     let mut ci_high = Vec::with_capacity(variance.len());
     for (&v, &eta) in variance.iter().zip(&dof) {
