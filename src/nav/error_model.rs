@@ -38,7 +38,7 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
-use crate::imu_log::{Axis, ChannelId, Sensor};
+use crate::imu_log::{ChannelId, Sensor};
 use crate::stochastic::process::{
     Process, StateSpace, StateSpaceError, first_order_noise, first_order_transition,
 };
@@ -53,32 +53,7 @@ pub const VEL: usize = 3;
 pub const ATT: usize = 6;
 
 /// The six sensor channels in layout order: gyro x, y, z, accel x, y, z.
-pub const CHANNELS: [ChannelId; 6] = [
-    ChannelId {
-        sensor: Sensor::Gyro,
-        axis: Axis::X,
-    },
-    ChannelId {
-        sensor: Sensor::Gyro,
-        axis: Axis::Y,
-    },
-    ChannelId {
-        sensor: Sensor::Gyro,
-        axis: Axis::Z,
-    },
-    ChannelId {
-        sensor: Sensor::Accel,
-        axis: Axis::X,
-    },
-    ChannelId {
-        sensor: Sensor::Accel,
-        axis: Axis::Y,
-    },
-    ChannelId {
-        sensor: Sensor::Accel,
-        axis: Axis::Z,
-    },
-];
+pub const CHANNELS: [ChannelId; 6] = ChannelId::ALL;
 
 /// Layout index (0..6) of a channel.
 pub fn channel_index(id: ChannelId) -> usize {
