@@ -61,6 +61,7 @@ fn main() {
         "[pipeline]\nname = \"b\"\n[[unit]]\nid = \"u\"\n[unit.static.simulate]\nrate_hz = 100\nsamples = 256\n[unit.static.simulate.gyro]\nwn = \"1 deg/√h\"\n",
         "bench",
         std::path::Path::new("."),
+        &config::LoadOptions::default(),
     )
     .expect("bench pipeline")
     .analysis;

@@ -23,7 +23,8 @@ fn main() {
         );
         return;
     }
-    let p = config::load(&pipeline).expect("adis16405.toml is valid");
+    let p =
+        config::load(&pipeline, &config::LoadOptions::default()).expect("adis16405.toml is valid");
     let source = p.units[0].static_log.as_ref().expect("a static source");
     time("ingest adis16405/imu1.csv.gz (1e6 rows x 6)", 7, || {
         let (log, _) = load_imu(source).expect("ingests");

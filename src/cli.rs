@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use crate::config::LoadOptions;
+
 use clap::{Parser, Subcommand};
 
 /// Exit codes, shown in `--help` and the README.
@@ -43,6 +45,8 @@ pub enum Command {
     Check {
         /// The pipeline file (TOML).
         pipeline: PathBuf,
+        #[command(flatten)]
+        source: SourceArgs,
     },
     /// Ingest or simulate every source of a pipeline and write the ingestion summary.
     ///
@@ -58,5 +62,34 @@ pub enum Command {
         /// Write outputs here instead of the pipeline's `output` folder.
         #[arg(short, long, value_name = "DIR")]
         output: Option<PathBuf>,
+        #[command(flatten)]
+        source: SourceArgs,
     },
+}
+
+/// What the command line changes in the pipeline file.
+#[derive(Debug, clap::Args)]
+pub struct SourceArgs {
+    /// Resolve data paths against DIR instead of the pipeline's `data_root` (or its folder).
+    /// The environment variable DRIFTLAB_DATA_ROOT does the same; this flag wins.
+    #[arg(long, value_name = "DIR")]
+    pub data_root: Option<PathBuf>,
+    /// Override a key of the pipeline file, e.g. `--set models.set=paper-44`,
+    /// `--set unit.imu1.static.rate_hz=200` (array elements by `id` or index). Repeatable;
+    /// values are TOML, or else strings.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+impl SourceArgs {
+    /// The load options these arguments (and DRIFTLAB_DATA_ROOT) ask for.
+    pub fn options(&self) -> LoadOptions {
+        LoadOptions {
+            data_root: self
+                .data_root
+                .clone()
+                .or_else(|| std::env::var_os("DRIFTLAB_DATA_ROOT").map(PathBuf::from)),
+            overrides: self.overrides.clone(),
+        }
+    }
 }

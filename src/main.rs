@@ -11,7 +11,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.verbose);
     match cli.command {
-        Command::Check { pipeline } => match config::load(&pipeline) {
+        Command::Check { pipeline, source } => match config::load(&pipeline, &source.options()) {
             Ok(p) => {
                 let sources: usize = p.units.iter().map(|u| u.source_count()).sum();
                 println!(
@@ -27,13 +27,19 @@ fn main() -> ExitCode {
             }
             Err(e) => config_failure(e),
         },
-        Command::Run { pipeline, output } => {
+        Command::Run {
+            pipeline,
+            output,
+            source,
+        } => {
+            let options = source.options();
             let loaded = match &pipeline {
-                Some(path) => config::load(path),
+                Some(path) => config::load(path, &options),
                 None => config::parse(
                     config::EMBEDDED_DEMO,
                     "<embedded demo pipeline>",
                     std::path::Path::new("."),
+                    &options,
                 ),
             };
             let mut p = match loaded {
@@ -73,7 +79,7 @@ fn plural(n: usize) -> &'static str {
 /// Render a pipeline error with its source snippets; exit 2 when unreadable, else 1.
 fn config_failure(e: ConfigError) -> ExitCode {
     let code = match &e {
-        ConfigError::Read { .. } => 2,
+        ConfigError::Read { .. } | ConfigError::Override(_) => 2,
         ConfigError::Invalid { .. } => 1,
     };
     eprintln!("{:?}", miette::Report::new(e));

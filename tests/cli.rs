@@ -152,3 +152,83 @@ fn a_bad_data_cell_stops_the_run_with_its_line_and_exit_3() {
     );
     assert!(!dir.path().join("out/t/summary.json").exists());
 }
+
+/// A folder with two small logs of one layout under `logs/` and a pipeline in `p/` that
+/// reads them through `[defaults.static]`, a `glob` unit and a `data_root`.
+fn many_units() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(dir.path().join("data/logs")).unwrap();
+    std::fs::create_dir_all(dir.path().join("p")).unwrap();
+    for (name, offset) in [("unit_a.csv", 0.5), ("unit_b.csv", -0.25)] {
+        let mut text = String::from("gx\n");
+        for k in 0..300 {
+            text.push_str(&format!("{}\n", offset + f64::from(k % 3) * 0.01));
+        }
+        std::fs::write(dir.path().join("data/logs").join(name), text).unwrap();
+    }
+    std::fs::write(
+        dir.path().join("p/p.toml"),
+        r#"[pipeline]
+name = "many"
+data_root = "../data"
+[defaults.static]
+rate_hz = 100
+gyro = { columns = ["gx"], axes = ["x"], unit = "deg/s" }
+[[unit]]
+glob = "logs/unit_*.csv"
+[unit.static]
+"#,
+    )
+    .unwrap();
+    dir
+}
+
+#[test]
+fn defaults_globs_data_root_and_set_overrides() {
+    let dir = many_units();
+    let p = dir.path().join("p");
+    let o = driftlab(&p, &["run", "p.toml", "-o", "out"]);
+    let (stdout, err) = texts(&o);
+    assert!(o.status.success(), "{stdout}{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("out/summary.json")).unwrap())
+            .unwrap();
+    // One unit per file, named by its stem, in name order, with the inherited layout: the
+    // means are the hand values offset + 0.01 (0 + 1 + 2)/3 deg/s.
+    assert_eq!(s["units"][0]["id"], "unit_a");
+    assert_eq!(s["units"][1]["id"], "unit_b");
+    for (u, mean) in [(0, 0.51), (1, -0.24)] {
+        assert!((num(&channel(&s, u, 0, "gyro_x")["mean"]) - mean).abs() < 1e-12);
+        assert!((num(&s["units"][u]["imu"][0]["rate_hz"]) - 100.0).abs() < 1e-12);
+    }
+    // --set changes a key (here the inherited rate, for one unit) and is recorded.
+    let o = driftlab(
+        &p,
+        &[
+            "run",
+            "p.toml",
+            "-o",
+            "out2",
+            "--set",
+            "unit.0.static.rate_hz=50",
+        ],
+    );
+    assert!(o.status.success(), "{}", texts(&o).1);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("out2/summary.json")).unwrap())
+            .unwrap();
+    assert!((num(&s["units"][0]["imu"][0]["rate_hz"]) - 50.0).abs() < 1e-12);
+    assert_eq!(s["overrides"][0], "unit.0.static.rate_hz=50");
+    // A data root elsewhere: the glob finds nothing there, and says where it looked.
+    let o = driftlab(&p, &["check", "p.toml", "--data-root", "/nonexistent-root"]);
+    let (_, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("data root `/nonexistent-root` is not a folder"),
+        "{err}"
+    );
+    // A malformed override is a usage error.
+    let o = driftlab(&p, &["check", "p.toml", "--set", "novalue"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(texts(&o).1.contains("expected KEY=VALUE"));
+}

@@ -103,7 +103,11 @@ fn drive0708_repeats_rotation_and_rtk_fixes() {
     }
 
     // The mounting rotation: parked mean specific force ≈ (−0.007, +0.204, −9.932) m/s² FRD.
-    let p = driftlab::config::load(&driftlab_repo().join("pipelines/drive0708.toml")).unwrap();
+    let p = driftlab::config::load(
+        &driftlab_repo().join("pipelines/drive0708.toml"),
+        &driftlab::config::LoadOptions::default(),
+    )
+    .unwrap();
     let source = p.units[0].dynamic.as_ref().unwrap();
     let (log, _) = driftlab::stages::ingest::load_imu(source).unwrap();
     let driftlab::imu_log::Timebase::Stamped(t) = &log.time else {

@@ -33,6 +33,9 @@ pub enum ConfigError {
         #[source]
         source: std::io::Error,
     },
+    /// A `--set` override cannot be applied (exit code 2).
+    #[error(transparent)]
+    Override(#[from] crate::config::overrides::OverrideError),
     /// The file was read but has mistakes (exit code 1); every one found is listed.
     #[error("pipeline `{path}` has {} error{}", diagnostics.len(), if diagnostics.len() == 1 { "" } else { "s" })]
     Invalid {

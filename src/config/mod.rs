@@ -4,8 +4,10 @@
 
 mod analysis;
 mod calibration;
+mod defaults;
 pub mod error;
 mod models;
+pub mod overrides;
 pub mod pipeline;
 mod schema;
 mod simulate;
@@ -13,7 +15,7 @@ pub mod units;
 mod validate;
 mod wv_input;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub use error::ConfigError;
 pub use pipeline::Pipeline;
@@ -22,8 +24,18 @@ pub use pipeline::Pipeline;
 /// sources only.
 pub const EMBEDDED_DEMO: &str = include_str!("../../pipelines/demo.toml");
 
+/// What the command line adds to a pipeline file.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// The folder data paths resolve against, winning over the file's `data_root`
+    /// (`--data-root`, or the environment variable `DRIFTLAB_DATA_ROOT`).
+    pub data_root: Option<PathBuf>,
+    /// `--set key.path=value` overrides, in order.
+    pub overrides: Vec<String>,
+}
+
 /// Read and validate a pipeline file; relative paths resolve against its folder.
-pub fn load(path: &Path) -> Result<Pipeline, ConfigError> {
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Pipeline, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
         path: path.to_path_buf(),
         source,
@@ -32,14 +44,25 @@ pub fn load(path: &Path) -> Result<Pipeline, ConfigError> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let mut p = validate::parse_pipeline(&text, &path.display().to_string(), base)?;
-    p.source_name = path.display().to_string();
-    Ok(p)
+    parse(&text, &path.display().to_string(), base, options)
 }
 
 /// Validate pipeline text (e.g. the embedded demo) with relative paths against `base_dir`.
-pub fn parse(text: &str, source_name: &str, base_dir: &Path) -> Result<Pipeline, ConfigError> {
-    let mut p = validate::parse_pipeline(text, source_name, base_dir)?;
+pub fn parse(
+    text: &str,
+    source_name: &str,
+    base_dir: &Path,
+    options: &LoadOptions,
+) -> Result<Pipeline, ConfigError> {
+    let text = overrides::apply(text, &options.overrides)?;
+    // Messages of an overridden document quote the text that was checked.
+    let shown = if options.overrides.is_empty() {
+        source_name.to_owned()
+    } else {
+        format!("{source_name} (with --set)")
+    };
+    let mut p = validate::parse_pipeline(&text, &shown, base_dir, options.data_root.as_deref())?;
     p.source_name = source_name.to_owned();
+    p.overrides = options.overrides.clone();
     Ok(p)
 }

@@ -33,6 +33,10 @@ pub struct Pipeline {
     pub source_name: String,
     /// The directory relative paths are resolved against.
     pub base_dir: PathBuf,
+    /// The folder data paths were resolved against.
+    pub data_dir: PathBuf,
+    /// The `--set` overrides applied, in order (recorded in the summary).
+    pub overrides: Vec<String>,
     pub name: String,
     pub title: String,
     /// Output folder (absolute).

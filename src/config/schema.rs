@@ -7,7 +7,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 /// The whole file.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPipeline {
     pub pipeline: Spanned<RawMeta>,
@@ -16,10 +16,21 @@ pub(crate) struct RawPipeline {
     pub analysis: Option<Spanned<RawAnalysis>>,
     pub contamination: Option<Spanned<RawContamination>>,
     pub models: Option<Spanned<RawModels>>,
+    /// Source settings every unit inherits (a unit's own keys win).
+    pub defaults: Option<Spanned<RawDefaults>>,
+}
+
+/// `[defaults]`: partial source tables merged key by key into every unit's.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDefaults {
+    #[serde(rename = "static")]
+    pub static_log: Option<Spanned<RawImuSource>>,
+    pub dynamic: Option<Spanned<RawImuSource>>,
 }
 
 /// `[models]`: the GMWM over a model set and the WIC selection (absent: no GMWM).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawModels {
     /// A preset: `"paper-44"`.
@@ -51,7 +62,7 @@ pub(crate) struct RawModels {
 
 /// `[[models.evaluate]]`: a model at given physical parameters, per sensor or per axis, with
 /// the keys of a simulation's axis models.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawEvaluate {
     /// A short name for the outputs, e.g. `"datasheet"`.
@@ -89,7 +100,7 @@ pub(crate) enum RawCovariance {
 }
 
 /// `[analysis]`: the stochastic characterisation of every static log.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawAnalysis {
     /// `"none"` (correct statistics, default) or `"simts"` (the reference R packages' quirks).
@@ -109,7 +120,7 @@ pub(crate) enum RawCompat {
 }
 
 /// `[analysis.acf]`: autocorrelation and the first-order Gauss–Markov fit.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawAcf {
     pub enabled: Option<bool>,
@@ -122,7 +133,7 @@ pub(crate) struct RawAcf {
 }
 
 /// `[analysis.allan]`: overlapping Allan variance.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawAllan {
     pub enabled: Option<bool>,
@@ -142,7 +153,7 @@ pub(crate) enum RawClusters {
 }
 
 /// `[analysis.wavelet]`: Haar wavelet variance, classical and robust.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawWavelet {
     pub enabled: Option<bool>,
@@ -160,7 +171,7 @@ pub(crate) enum RawLevels {
 }
 
 /// `[contamination]`: the robust-vs-classical wavelet variance test.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawContamination {
     /// Nominal efficiency of the robust estimator at the Gaussian (default 0.6).
@@ -182,20 +193,27 @@ pub(crate) enum RawWvChoice {
 }
 
 /// `[pipeline]`: identity of the study and where its outputs go.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawMeta {
     pub name: Spanned<String>,
     pub title: Option<String>,
     /// Output folder, relative to the pipeline file (default `out/<name>`).
     pub output: Option<Spanned<String>>,
+    /// Folder that data paths are relative to, itself relative to the pipeline file (default:
+    /// the pipeline's folder); `--data-root` or `DRIFTLAB_DATA_ROOT` override it.
+    pub data_root: Option<Spanned<String>>,
 }
 
 /// `[[unit]]`: one IMU unit and its sources.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawUnit {
-    pub id: Spanned<String>,
+    /// The unit's id; with `glob`, the default is each file's stem (`imu1` for `imu1.csv.gz`).
+    pub id: Option<Spanned<String>>,
+    /// One unit per static log matching this pattern (`*` and `?` in the file name), e.g.
+    /// `"static/adis16405/imu*.csv.gz"`; the unit's `[unit.static]` table gives the rest.
+    pub glob: Option<Spanned<String>>,
     pub label: Option<String>,
     #[serde(rename = "static")]
     pub static_log: Option<Spanned<RawImuSource>>,
@@ -208,7 +226,7 @@ pub(crate) struct RawUnit {
 }
 
 /// `[unit.wv]`: a wavelet-variance table (columns `variance`, `ci_low`, `ci_high` and a scale).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawWvInput {
     pub path: Spanned<String>,
@@ -231,7 +249,7 @@ pub(crate) struct RawWvInput {
 }
 
 /// A unit per sensor type.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSensorUnits {
     pub gyro: Option<Spanned<String>>,
@@ -240,7 +258,7 @@ pub(crate) struct RawSensorUnits {
 
 /// `[unit.calibration]`: six-position accelerometer and rate-table gyroscope tests, from a log
 /// with declared windows or simulated.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawCalibration {
     /// `"normal"` (normal gravity at `latitude_deg`/`height_m`) or a quantity like
@@ -283,7 +301,7 @@ pub(crate) enum RawEarthRate {
 /// `{ orientation = "z down", window_s = [0, 60] }`, or a file of its own:
 /// `{ orientation = "z down", path = "zdown.csv" }` (read with the log's columns; the whole
 /// file unless `window_s` is given).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPosition {
     pub orientation: Spanned<String>,
@@ -292,7 +310,7 @@ pub(crate) struct RawPosition {
 }
 
 /// `{ orientation = "z up", rate = "90 deg/s", window_s = [0, 60] }` (or with `path`).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawRate {
     pub orientation: Spanned<String>,
@@ -302,7 +320,7 @@ pub(crate) struct RawRate {
 }
 
 /// `{ orientation = "z down", window_s = [0, 600], heading_deg = 30 }` (or with `path`).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawStaticGyro {
     pub orientation: Spanned<String>,
@@ -312,7 +330,7 @@ pub(crate) struct RawStaticGyro {
 }
 
 /// A simulated calibration run: the six positions, then ±`table_rate` about each axis.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawCalSimulate {
     pub rate_hz: Spanned<f64>,
@@ -326,7 +344,7 @@ pub(crate) struct RawCalSimulate {
 }
 
 /// Known errors of one sensor triad.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawTriad {
     /// Biases per axis, e.g. `["-0.0264 m/s^2", "-0.0091 m/s^2", "0.0133 m/s^2"]`.
@@ -340,7 +358,7 @@ pub(crate) struct RawTriad {
 }
 
 /// An IMU log: a file with declared columns, or a `simulate` block.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawImuSource {
     pub path: Option<Spanned<String>>,
@@ -357,7 +375,7 @@ pub(crate) struct RawImuSource {
 }
 
 /// `time = { column = "t_s" }` or `time = { week = "gps_week", seconds = "gps_sow_s" }`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawTime {
     pub column: Option<Spanned<String>>,
@@ -366,7 +384,7 @@ pub(crate) struct RawTime {
 }
 
 /// `gyro = { columns = [...], unit = "deg/s", axes = ["x", "y", "z"] }`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSensorColumns {
     pub columns: Spanned<Vec<Spanned<String>>>,
@@ -375,7 +393,7 @@ pub(crate) struct RawSensorColumns {
 }
 
 /// IMU → body FRD: `euler_deg = [roll, pitch, yaw]` or a 3×3 `matrix` (rows).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawRotation {
     pub euler_deg: Option<Spanned<[f64; 3]>>,
@@ -405,7 +423,7 @@ pub(crate) enum RawGaps {
 }
 
 /// `simulate = { ... }`: a seeded static log from one error model per axis.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSimulate {
     pub rate_hz: Spanned<f64>,
@@ -425,7 +443,7 @@ pub(crate) struct RawSimulate {
 }
 
 /// The error model of one axis (or of every axis of a sensor), in physical units.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawAxisModel {
     /// Constant bias, e.g. `"0.2 deg/s"`, `"5 mg"`.
@@ -443,7 +461,7 @@ pub(crate) struct RawAxisModel {
 }
 
 /// One Gauss–Markov term: stationary σ and correlation time τ_c = 1/β.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawGaussMarkov {
     pub sigma: Spanned<String>,
@@ -451,7 +469,7 @@ pub(crate) struct RawGaussMarkov {
 }
 
 /// A GNSS or reference position log.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPositionSource {
     pub path: Spanned<String>,
@@ -475,7 +493,7 @@ pub(crate) struct RawPositionSource {
 }
 
 /// Column names of a north/east/vertical triple; exactly one of `down` and `up`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNedColumns {
     pub north: Spanned<String>,

@@ -12,6 +12,7 @@ use toml::Spanned;
 
 use crate::config::analysis::analysis_spec;
 use crate::config::calibration::calibration_spec;
+use crate::config::defaults::expand_units;
 use crate::config::error::{ConfigError, Diagnostics};
 use crate::config::models::models_spec;
 use crate::config::pipeline::{
@@ -36,6 +37,7 @@ pub fn parse_pipeline(
     text: &str,
     source_name: &str,
     base_dir: &Path,
+    data_root: Option<&Path>,
 ) -> Result<Pipeline, ConfigError> {
     let source = Arc::new(text.to_owned());
     let mut diags = Diagnostics::new(source_name, source.clone());
@@ -54,6 +56,8 @@ pub fn parse_pipeline(
     let mut v = Validator {
         diags,
         base_dir: base_dir.to_path_buf(),
+        data_dir: base_dir.to_path_buf(),
+        data_root_override: data_root.map(Path::to_path_buf),
     };
     let pipeline = v.pipeline(raw);
     if v.diags.is_empty() {
@@ -109,7 +113,12 @@ fn explain_toml_error(message: &str) -> (String, Option<String>) {
 
 pub(crate) struct Validator {
     diags: Diagnostics,
+    /// The pipeline file's folder (outputs, templates).
     base_dir: PathBuf,
+    /// The folder data paths resolve against (`data_root`; default `base_dir`).
+    data_dir: PathBuf,
+    /// `--data-root` / `DRIFTLAB_DATA_ROOT`, winning over the file's `data_root`.
+    data_root_override: Option<PathBuf>,
 }
 
 impl Validator {
@@ -147,19 +156,42 @@ impl Validator {
                 Some("add at least one `[[unit]]` table with an `id` and a source".into()),
             );
         }
+        self.data_dir = match (&self.data_root_override, &meta.data_root) {
+            (Some(root), _) => root.clone(),
+            (None, Some(root)) => self.base_dir.join(root.get_ref()),
+            (None, None) => self.base_dir.clone(),
+        };
+        if !self.data_dir.is_dir() {
+            let help = Some(
+                "set `data_root` in `[pipeline]` (relative to the pipeline file), `--data-root` or DRIFTLAB_DATA_ROOT"
+                    .to_owned(),
+            );
+            match (&self.data_root_override, &meta.data_root) {
+                (None, Some(root)) => self.err(
+                    root.span(),
+                    format!("data root `{}` is not a folder", self.data_dir.display()),
+                    help,
+                ),
+                _ => self.diags.error(
+                    None,
+                    format!("data root `{}` is not a folder", self.data_dir.display()),
+                    "here",
+                    help,
+                ),
+            }
+        }
         let mut seen = BTreeSet::new();
         let mut units = Vec::new();
-        for u in raw.unit {
-            let span = u.span();
-            let u = u.into_inner();
-            if !seen.insert(u.id.get_ref().clone()) {
+        let data_dir = self.data_dir.clone();
+        for (id, u, span) in expand_units(self, raw.unit, raw.defaults.as_ref(), &data_dir) {
+            if !seen.insert(id.get_ref().clone()) {
                 self.err(
-                    u.id.span(),
-                    format!("unit id `{}` is used twice", u.id.get_ref()),
+                    id.span(),
+                    format!("unit id `{}` is used twice", id.get_ref()),
                     Some("every `[[unit]]` needs its own id".into()),
                 );
             }
-            if let Some(unit) = self.unit(u, span) {
+            if let Some(unit) = self.unit(id.into_inner(), u, span) {
                 units.push(unit);
             }
         }
@@ -170,6 +202,8 @@ impl Validator {
         Some(Pipeline {
             source_name: String::new(),
             base_dir: self.base_dir.clone(),
+            data_dir: self.data_dir.clone(),
+            overrides: Vec::new(),
             name,
             title: meta.title.unwrap_or_else(|| meta.name.get_ref().clone()),
             output,
@@ -179,8 +213,7 @@ impl Validator {
         })
     }
 
-    fn unit(&mut self, u: RawUnit, span: Range<usize>) -> Option<UnitSpec> {
-        let id = u.id.get_ref().clone();
+    fn unit(&mut self, id: String, u: RawUnit, span: Range<usize>) -> Option<UnitSpec> {
         if u.static_log.is_none() && u.dynamic.is_none() && u.wv.is_none() {
             self.err(
                 span,
@@ -222,13 +255,18 @@ impl Validator {
 
     /// Resolve a path relative to the pipeline and check that the file exists.
     pub(crate) fn existing_file(&mut self, path: &Spanned<String>) -> Option<PathBuf> {
-        let full = self.base_dir.join(path.get_ref());
+        let full = self.data_dir.join(path.get_ref());
         if full.is_file() {
             return Some(full);
         }
         let help = near_file_names(&full)
             .map(|s| format!("did you mean `{s}`?"))
-            .unwrap_or_else(|| "paths are relative to the folder of the pipeline file".to_owned());
+            .unwrap_or_else(|| {
+                format!(
+                    "data paths are relative to `{}` (the pipeline's folder, or its `data_root`)",
+                    self.data_dir.display()
+                )
+            });
         self.err(
             path.span(),
             format!("file `{}` not found", full.display()),

@@ -107,6 +107,8 @@ pub struct UnitSummary {
 pub struct RunSummary {
     pub pipeline: String,
     pub title: String,
+    /// The `--set` overrides applied.
+    pub overrides: Vec<String>,
     pub tool_version: &'static str,
     pub ingest_stage_version: u32,
     pub characterise_stage_version: u32,
@@ -209,6 +211,7 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
     let mut summary = RunSummary {
         pipeline: p.name.clone(),
         title: p.title.clone(),
+        overrides: p.overrides.clone(),
         tool_version: env!("CARGO_PKG_VERSION"),
         ingest_stage_version: ingest::VERSION,
         characterise_stage_version: characterise::VERSION,
