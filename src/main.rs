@@ -53,7 +53,8 @@ fn main() -> ExitCode {
                         RunError::Input(_) => 3,
                         RunError::Analysis(_)
                         | RunError::Calibration { .. }
-                        | RunError::Selection { .. } => 5,
+                        | RunError::Selection { .. }
+                        | RunError::Navigation { .. } => 5,
                         RunError::Output { .. } => 4,
                     };
                     eprintln!("{:?}", miette::Report::new(e));

@@ -6,6 +6,7 @@ mod analysis;
 mod calibration;
 pub mod error;
 mod models;
+mod navigation;
 pub mod pipeline;
 mod schema;
 mod simulate;

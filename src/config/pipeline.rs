@@ -6,7 +6,12 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::calibration::{FitMethod, Orientation};
+
 use crate::io::imu::ImuFileSpec;
+use crate::nav::mechanization::NavState;
+use crate::nav::outage::{OutageSchedule, OutageWindow};
+use crate::sim::trajectory::TrajectorySpec;
+use crate::stochastic::process::Process;
 use crate::io::position::PositionFileSpec;
 use crate::sim::calibration::CalibrationRunSpec;
 use crate::sim::static_log::StaticSpec;
@@ -38,6 +43,8 @@ pub struct Pipeline {
     pub analysis: AnalysisSpec,
     /// `None`: no GMWM.
     pub models: Option<ModelsSpec>,
+    /// `None`: no `[filter.<name>]`, no navigation.
+    pub navigation: Option<NavigationSpec>,
 }
 
 /// One IMU unit and its sources.
@@ -50,6 +57,8 @@ pub struct UnitSpec {
     pub gnss: Option<PositionFileSpec>,
     pub reference: Option<PositionFileSpec>,
     pub calibration: Option<CalibrationSpec>,
+    /// `[unit.nav]` (defaults when absent).
+    pub nav: UnitNavSpec,
 }
 
 /// The unit a file declared for a sensor, for reporting values the way the user knows them.
@@ -192,4 +201,138 @@ pub struct CalibrationSpec {
 pub struct ModelsSpec {
     pub set: ModelSet,
     pub options: SelectionOptions,
+}
+
+/// Mounting and initialisation of one unit's navigation (`[unit.nav]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitNavSpec {
+    /// GNSS antenna in body FRD relative to the IMU [m].
+    pub lever_arm_b_m: [f64; 3],
+    /// Position σ north, east, down [m] of fixes without their own.
+    pub gnss_sd_ned_m: [f64; 3],
+    /// Also update with the fixes' velocities.
+    pub velocity_update: bool,
+    /// Initial attitude σ roll, pitch, yaw [rad].
+    pub attitude_sd_rad: [f64; 3],
+    /// Speed above which the vehicle counts as moving [m/s].
+    pub moving_speed_m_s: f64,
+    /// An explicit start; `None`: the automatic initialisation.
+    pub initial: Option<InitialState>,
+}
+
+impl Default for UnitNavSpec {
+    /// No lever arm, fixes σ 1 m / 1 m / 2 m, position updates only, attitude σ 1°, 1°, 3°,
+    /// moving above 1 m/s, automatic initialisation.
+    fn default() -> Self {
+        Self {
+            lever_arm_b_m: [0.0; 3],
+            gnss_sd_ned_m: [1.0, 1.0, 2.0],
+            velocity_update: false,
+            attitude_sd_rad: [1f64.to_radians(), 1f64.to_radians(), 3f64.to_radians()],
+            moving_speed_m_s: 1.0,
+            initial: None,
+        }
+    }
+}
+
+/// A start given in the pipeline.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InitialState {
+    /// Time of the start on the IMU log's time base [s].
+    pub time_s: f64,
+    pub state: NavState,
+}
+
+/// Per-sample interval of explicit filter models [s]: the filter's layout converts them to
+/// continuous time, so any fixed value serves.
+pub const EXPLICIT_DT_S: f64 = 1.0;
+
+/// What an ACF fit that found no correlation turns into in the standard filter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoCorrelationPolicy {
+    /// A random-constant bias with the channel's sample σ (one state, no driving noise) and
+    /// white noise of the sample variance.
+    Constant,
+    /// The refused (insignificant) GM fit when there is one, else as `Constant`.
+    Tentative,
+}
+
+/// Where a filter variant's sensor models come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FilterErrors {
+    /// One ACF-fitted first-order GM (plus the lag-0 white noise) per channel.
+    Acf(NoCorrelationPolicy),
+    /// The WIC-selected structure per sensor type, fitted per axis by the GMWM.
+    Selected,
+    /// Per-channel processes from the pipeline, per-sample at 1 s.
+    Explicit(Box<[Vec<Process>; 6]>),
+    /// The true models of the source unit's simulated static log.
+    Simulated,
+}
+
+/// One `[filter.<name>]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilterSpec {
+    pub name: String,
+    pub errors: FilterErrors,
+    /// The unit whose results supply the models; `None`: the drive's unit.
+    pub models_from: Option<String>,
+    /// Turn-on bias σ (gyro [rad/s], accel [m/s²]), one random constant per channel.
+    pub turn_on_bias_sd: Option<[f64; 2]>,
+}
+
+/// How outages are placed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum OutagePlan {
+    /// No outage.
+    None,
+    /// Windows in s from the start of the drive.
+    Windows(Vec<OutageWindow>),
+    /// A schedule over the drive.
+    Schedule(OutageSchedule),
+}
+
+/// A simulated drive (`[trajectory]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulatedDrive {
+    pub trajectory: TrajectorySpec,
+    /// IMU rate [Hz].
+    pub imu_rate_hz: f64,
+    /// GNSS rate [Hz].
+    pub gnss_rate_hz: f64,
+    /// GNSS position noise σ north, east, down [m].
+    pub gnss_sd_ned_m: [f64; 3],
+    pub seed: u64,
+}
+
+/// What a drive's IMU log is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DriveSource {
+    /// The unit's `[unit.dynamic]` log with its `[unit.gnss]` (and `[unit.reference]`).
+    Recorded,
+    /// The `[trajectory]` drive with the recorded static noise of a unit.
+    SimulatedRecordedNoise { noise_unit: String },
+    /// The `[trajectory]` drive with noise simulated from the unit's static models.
+    SimulatedModelNoise,
+}
+
+/// One drive every filter variant runs on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriveSpec {
+    /// The unit (its id names the drive and is the default model source).
+    pub unit: String,
+    pub source: DriveSource,
+}
+
+/// Navigation: drives, filter variants and outages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NavigationSpec {
+    pub drives: Vec<DriveSpec>,
+    pub simulated: Option<SimulatedDrive>,
+    /// In name order.
+    pub filters: Vec<FilterSpec>,
+    pub outages: OutagePlan,
+    /// No outage starts earlier than this after the start of the drive [s].
+    pub convergence_s: f64,
 }

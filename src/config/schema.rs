@@ -3,6 +3,8 @@
 //! tagged enums or `flatten` (they would lose the spans). Validation into typed structs is in
 //! `validate.rs`; the README's pipeline reference documents these fields.
 
+use std::collections::BTreeMap;
+
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -16,6 +18,110 @@ pub(crate) struct RawPipeline {
     pub analysis: Option<Spanned<RawAnalysis>>,
     pub contamination: Option<Spanned<RawContamination>>,
     pub models: Option<Spanned<RawModels>>,
+    pub trajectory: Option<Spanned<RawTrajectory>>,
+    /// `[filter.<name>]`: the filter variants, in name order.
+    #[serde(default)]
+    pub filter: BTreeMap<String, Spanned<RawFilter>>,
+    pub outages: Option<Spanned<RawOutages>>,
+}
+
+/// `[trajectory]`: a simulated drive for the units without a dynamic log.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTrajectory {
+    /// A preset of `sim::trajectory`: `"straight-with-turns"`.
+    pub profile: Spanned<String>,
+    /// Length of the drive [s] (default: the whole preset; shorter cuts it).
+    pub duration_s: Option<Spanned<f64>>,
+    pub imu_rate_hz: Spanned<f64>,
+    pub gnss_rate_hz: Spanned<f64>,
+    /// GNSS position noise σ north, east, down [m].
+    pub gnss_sigma_m: Option<Spanned<[f64; 3]>>,
+    /// Start `[latitude deg, longitude deg, ellipsoidal height m]`.
+    pub start: Option<Spanned<[f64; 3]>>,
+    /// Initial heading [deg from north].
+    pub heading_deg: Option<f64>,
+    pub seed: Option<u64>,
+    /// A unit whose (calibrated) static log supplies the IMU noise.
+    pub noise_from: Option<Spanned<String>>,
+}
+
+/// `[unit.nav]`: mounting and initialisation of a unit's navigation.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawUnitNav {
+    /// GNSS antenna in body FRD relative to the IMU [m].
+    pub lever_arm_m: Option<Spanned<Vec<f64>>>,
+    /// σ north, east, down [m] of fixes that carry none.
+    pub gnss_sigma_m: Option<Spanned<[f64; 3]>>,
+    /// Also update with the GNSS velocities.
+    pub velocity_update: Option<bool>,
+    /// Initial attitude σ roll, pitch, yaw [deg] (default [1, 1, 3]).
+    pub attitude_sd_deg: Option<Spanned<[f64; 3]>>,
+    /// Speed above which the vehicle counts as moving [m/s] (default 1).
+    pub moving_speed_m_s: Option<Spanned<f64>>,
+    /// An explicit start instead of the automatic one.
+    pub initial: Option<Spanned<RawInitial>>,
+}
+
+/// `initial = { time_s, position = [lat deg, lon deg, h m], velocity_ned_m_s, rpy_deg }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawInitial {
+    pub time_s: Spanned<f64>,
+    pub position: [f64; 3],
+    pub velocity_ned_m_s: [f64; 3],
+    pub rpy_deg: [f64; 3],
+}
+
+/// `[filter.<name>]`: one filter variant.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFilter {
+    /// `"acf"`, `"selected"`, `"explicit"` or `"simulated"`.
+    pub errors: Spanned<String>,
+    /// The unit whose results supply the models (default: the drive's unit).
+    pub models_from: Option<Spanned<String>>,
+    /// Random-constant turn-on bias σ per sensor type.
+    pub turn_on_bias: Option<Spanned<RawTurnOnBias>>,
+    /// `"constant"` (default) or `"tentative"`: what an ACF fit without correlation gives.
+    pub no_correlation: Option<Spanned<String>>,
+    /// Explicit models (`errors = "explicit"`), the keys of a simulated axis without `bias`.
+    pub gyro: Option<Spanned<RawAxisModel>>,
+    pub accel: Option<Spanned<RawAxisModel>>,
+}
+
+/// `turn_on_bias = { gyro = "0.05 deg/s", accel = "20 mg" }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTurnOnBias {
+    pub gyro: Spanned<String>,
+    pub accel: Spanned<String>,
+}
+
+/// `[outages]`: windows without GNSS, explicit or scheduled.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOutages {
+    /// `[[start, end], …]` [s from the start of the drive].
+    pub windows_s: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    pub schedule: Option<Spanned<RawSchedule>>,
+    /// No outage starts earlier than this after the start of the drive [s] (default 0).
+    pub convergence_s: Option<Spanned<f64>>,
+}
+
+/// `schedule = { start_s, length_s, every_s | gap_s, end_margin_s, count }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSchedule {
+    pub start_s: Spanned<f64>,
+    pub length_s: Spanned<f64>,
+    /// Start-to-start period [s].
+    pub every_s: Option<Spanned<f64>>,
+    /// GNSS time between one outage's end and the next one's start [s].
+    pub gap_s: Option<Spanned<f64>>,
+    pub end_margin_s: Option<Spanned<f64>>,
+    pub count: Option<Spanned<u32>>,
 }
 
 /// `[models]`: the GMWM over a model set and the WIC selection (absent: no GMWM).
@@ -180,6 +286,7 @@ pub(crate) struct RawUnit {
     pub gnss: Option<Spanned<RawPositionSource>>,
     pub reference: Option<Spanned<RawPositionSource>>,
     pub calibration: Option<Spanned<RawCalibration>>,
+    pub nav: Option<Spanned<RawUnitNav>>,
 }
 
 /// `[unit.calibration]`: six-position accelerometer and rate-table gyroscope tests, from a log

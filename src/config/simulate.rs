@@ -143,7 +143,7 @@ pub(crate) fn static_spec(v: &mut SpanReporter, sim: Spanned<RawSimulate>) -> Op
 }
 
 /// One axis: its bias [SI] and its processes (per sample at `dt`).
-fn axis_model(
+pub(crate) fn axis_model(
     v: &mut SpanReporter,
     sensor: Sensor,
     m: &RawAxisModel,

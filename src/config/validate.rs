@@ -2,7 +2,7 @@
 //! `driftlab check` lists them all (serde stops at the first structural error; the semantic
 //! checks below then do not run).
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -14,6 +14,7 @@ use crate::config::analysis::analysis_spec;
 use crate::config::calibration::calibration_spec;
 use crate::config::error::{ConfigError, Diagnostics};
 use crate::config::models::models_spec;
+use crate::config::navigation::{Context, RawNavigation, navigation_spec, unit_nav};
 use crate::config::pipeline::{
     DYNAMIC_MIN_SAMPLES, DeclaredUnit, ImuSource, Pipeline, STATIC_MIN_SAMPLES, UnitSpec,
 };
@@ -148,8 +149,10 @@ impl Validator {
         }
         let mut seen = BTreeSet::new();
         let mut units = Vec::new();
+        let mut unit_spans = BTreeMap::new();
         for u in raw.unit {
             let span = u.span();
+            unit_spans.insert(u.get_ref().id.get_ref().clone(), span.clone());
             let u = u.into_inner();
             if !seen.insert(u.id.get_ref().clone()) {
                 self.err(
@@ -166,6 +169,20 @@ impl Validator {
         let models = raw
             .models
             .and_then(|m| models_spec(self, m, analysis.compat));
+        let navigation = navigation_spec(
+            self,
+            RawNavigation {
+                trajectory: raw.trajectory,
+                filters: raw.filter,
+                outages: raw.outages,
+            },
+            &Context {
+                units: &units,
+                unit_spans: &unit_spans,
+                has_models: models.is_some(),
+                has_acf: analysis.acf.is_some(),
+            },
+        );
         Some(Pipeline {
             source_name: String::new(),
             base_dir: self.base_dir.clone(),
@@ -175,6 +192,7 @@ impl Validator {
             units,
             analysis,
             models,
+            navigation,
         })
     }
 
@@ -199,6 +217,7 @@ impl Validator {
         let gnss = u.gnss.and_then(|s| self.position_source(s));
         let reference = u.reference.and_then(|s| self.position_source(s));
         let calibration = u.calibration.and_then(|c| calibration_spec(self, c));
+        let nav = unit_nav(self, u.nav);
         Some(UnitSpec {
             id,
             label: u.label,
@@ -207,6 +226,7 @@ impl Validator {
             gnss,
             reference,
             calibration,
+            nav,
         })
     }
 

@@ -4,15 +4,21 @@
 /// A CSV table under construction.
 #[derive(Clone, Debug, Default)]
 pub struct CsvTable {
-    header: Vec<&'static str>,
+    header: Vec<String>,
     rows: Vec<Vec<String>>,
 }
 
 impl CsvTable {
     /// An empty table with these column names.
-    pub fn new(header: &[&'static str]) -> Self {
+    pub fn new(header: &[&str]) -> Self {
+        Self::from_columns(header.iter().map(|h| (*h).to_owned()).collect())
+    }
+
+    /// An empty table with column names built at run time (e.g. one per filter variant).
+    pub fn from_columns(header: Vec<String>) -> Self {
+        debug_assert!(header.iter().all(|c| !c.contains([',', '\n'])));
         CsvTable {
-            header: header.to_vec(),
+            header,
             rows: Vec::new(),
         }
     }

@@ -2,5 +2,6 @@
 
 pub mod calibration;
 pub mod characterisation;
+pub mod navigation;
 pub mod selection;
 pub mod units;

@@ -2,6 +2,7 @@
 //! characterisation, model selection), then the stages across units, then one summary written
 //! atomically as JSON and text into the output folder.
 
+mod navigation;
 mod text;
 mod unit;
 
@@ -18,7 +19,9 @@ use crate::io::position::PositionReport;
 use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
 use crate::stages::characterise::{self, StageError};
 use crate::stages::ingest::{self, ChannelStats};
+use crate::stages::navigate::{self as navigate_stage, NavigateError};
 use crate::stages::select::{self as select_stage, SelectError};
+pub use navigation::{DriveSummary, VariantSummary};
 use unit::{Artefact, UnitOutcome, UnitResults, run_unit};
 
 /// Why a run stopped.
@@ -43,6 +46,13 @@ pub enum RunError {
         unit: String,
         #[source]
         source: CalibrateError,
+    },
+    /// A drive could not be navigated (a divergence names the IMU epoch).
+    #[error("drive `{drive}`: {source}")]
+    Navigation {
+        drive: String,
+        #[source]
+        source: NavigateError,
     },
     /// An output could not be written.
     #[error("cannot write `{path}`: {source}")]
@@ -95,16 +105,21 @@ pub struct RunSummary {
     pub characterise_stage_version: u32,
     pub calibrate_stage_version: u32,
     pub select_stage_version: u32,
+    pub navigate_stage_version: u32,
     pub units: Vec<UnitSummary>,
+    /// Every drive with every filter variant, when the pipeline navigates.
+    pub navigation: Option<Vec<DriveSummary>>,
     /// Human-readable rendering (also written as `summary.txt`).
     #[serde(skip)]
     pub text: String,
 }
 
 /// The stages that read several units' results.
-fn across_units(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
-    let _ = (results, p);
-    Ok(Vec::new())
+fn across_units(
+    results: &[UnitResults],
+    p: &Pipeline,
+) -> Result<(Vec<Artefact>, Option<Vec<DriveSummary>>), RunError> {
+    navigation::run(results, p)
 }
 
 /// Run a validated pipeline.
@@ -132,7 +147,8 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         artefacts.extend(o.artefacts);
         results.push(o.results);
     }
-    artefacts.extend(across_units(&results, p)?);
+    let (across, navigation) = across_units(&results, p)?;
+    artefacts.extend(across);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
     }
@@ -144,7 +160,9 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         characterise_stage_version: characterise::VERSION,
         calibrate_stage_version: calibrate_stage::VERSION,
         select_stage_version: select_stage::VERSION,
+        navigate_stage_version: navigate_stage::VERSION,
         units,
+        navigation,
         text: String::new(),
     };
     summary.text = text::render(&summary, p);

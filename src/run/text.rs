@@ -81,6 +81,9 @@ pub(super) fn render(s: &RunSummary, p: &Pipeline) -> String {
             );
         }
     }
+    for d in s.navigation.iter().flatten() {
+        t.push_str(&d.text);
+    }
     let _ = writeln!(t, "\nwritten: {}", p.output.join("summary.json").display());
     t
 }

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use super::{ImuSourceSummary, RunError, UnitSummary};
 use crate::config::Pipeline;
 use crate::config::pipeline::{CalibrationSource, ImuSource, UnitSpec};
-use crate::imu_log::Sensor;
+use crate::imu_log::{ImuLog, Sensor};
+use crate::position_log::PositionLog;
 use crate::io::position::read_positions;
 use crate::report::{calibration, characterisation, selection};
 use crate::stages::calibrate::{self as calibrate_stage, calibrate};
@@ -25,7 +26,6 @@ pub(super) struct UnitOutcome {
 }
 
 /// The results of one unit that the stages across units read.
-#[expect(dead_code, reason = "read by the stages across units, being wired")]
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
@@ -33,6 +33,12 @@ pub(super) struct UnitResults {
     pub characterisation: Option<Vec<ChannelResult>>,
     /// The model selection on the static log, if the pipeline has `[models]`.
     pub selection: Option<ModelSelection>,
+    /// The (calibrated) static and dynamic logs, kept when the pipeline navigates.
+    pub static_log: Option<ImuLog>,
+    pub dynamic_log: Option<ImuLog>,
+    /// The GNSS and reference logs, kept when the pipeline navigates.
+    pub gnss: Option<PositionLog>,
+    pub reference: Option<PositionLog>,
 }
 
 /// Run one unit's stages.
@@ -62,6 +68,8 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
     let mut calibrated = Vec::new();
     let mut characterised = None;
     let mut selected = None;
+    let keep = p.navigation.is_some();
+    let (mut static_log, mut dynamic_log) = (None, None);
     for (role, source) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
         let Some(source) = source else { continue };
         tracing::info!(unit = %u.id, role, "ingesting");
@@ -144,14 +152,29 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             channels,
             characterisation_text,
         });
-    }
-    let mut positions = Vec::new();
-    for (role, source) in [("gnss", &u.gnss), ("reference", &u.reference)] {
-        if let Some(spec) = source {
-            let (_, report) = read_positions(spec)?;
-            positions.push((role.to_owned(), report));
+        if keep {
+            if role == "static" {
+                static_log = Some(log);
+            } else {
+                dynamic_log = Some(log);
+            }
         }
     }
+    let mut positions = Vec::new();
+    let mut logs = [None, None];
+    for ((role, source), kept) in [("gnss", &u.gnss), ("reference", &u.reference)]
+        .into_iter()
+        .zip(&mut logs)
+    {
+        if let Some(spec) = source {
+            let (log, report) = read_positions(spec)?;
+            positions.push((role.to_owned(), report));
+            if keep {
+                *kept = Some(log);
+            }
+        }
+    }
+    let [gnss, reference] = logs;
     Ok(UnitOutcome {
         summary: UnitSummary {
             id: u.id.clone(),
@@ -165,6 +188,10 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             id: u.id.clone(),
             characterisation: characterised,
             selection: selected,
+            static_log,
+            dynamic_log,
+            gnss,
+            reference,
         },
     })
 }

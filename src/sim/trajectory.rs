@@ -201,6 +201,32 @@ impl TrajectorySpec {
     pub fn duration_s(&self) -> f64 {
         self.segments.iter().map(Segment::duration_s).sum()
     }
+
+    /// The same drive cut to `duration_s` [s]: the segments that end by then, then a
+    /// `Cruise` (constant speed and heading, level) for the time left, so a cut inside a turn
+    /// or a speed change drives straight on at the speed and heading the last whole segment
+    /// ended with. A duration at least the drive's leaves it unchanged.
+    pub fn cut_to(&self, duration_s: f64) -> Self {
+        let duration_s = duration_s.min(self.duration_s());
+        let mut segments = Vec::new();
+        let mut end = 0.0;
+        for s in &self.segments {
+            if end + s.duration_s() > duration_s + 1e-9 {
+                break;
+            }
+            end += s.duration_s();
+            segments.push(*s);
+        }
+        if duration_s - end > 1e-9 {
+            segments.push(Segment::Cruise {
+                duration_s: duration_s - end,
+            });
+        }
+        Self {
+            segments,
+            ..self.clone()
+        }
+    }
 }
 
 /// How the IMU is sampled.
@@ -1080,6 +1106,23 @@ mod tests {
             }
         }
         (max, end)
+    }
+
+    #[test]
+    fn a_cut_drive_follows_the_preset_then_cruises_on() {
+        let full = TrajectorySpec::straight_with_turns(0.0, start());
+        // 400 s: the first three segments end at 380 s (stop 60, speed 20, cruise 300); the
+        // hill would end at 440 s, so a 20 s cruise at 15 m/s follows.
+        let cut = full.cut_to(400.0);
+        assert_eq!(cut.duration_s(), 400.0);
+        assert_eq!(cut.segments.len(), 4);
+        assert_eq!(cut.segments[3], Segment::Cruise { duration_s: 20.0 });
+        let (a, b) = (Trajectory::new(&full).unwrap(), Trajectory::new(&cut).unwrap());
+        for t in [0.0, 70.0, 379.0] {
+            assert_eq!(a.kinematics(t).speed, b.kinematics(t).speed);
+        }
+        assert_eq!(b.kinematics(395.0).speed, 15.0);
+        assert_eq!(full.cut_to(2000.0), full);
     }
 
     #[test]

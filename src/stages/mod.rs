@@ -4,4 +4,5 @@
 pub mod calibrate;
 pub mod characterise;
 pub mod ingest;
+pub mod navigate;
 pub mod select;

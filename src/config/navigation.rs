@@ -1,0 +1,794 @@
+//! `[trajectory]`, `[unit.nav]`, `[filter.<name>]` and `[outages]` → the typed
+//! [`NavigationSpec`] and [`UnitNavSpec`]: which drives exist (a unit's recorded dynamic log,
+//! or the simulated drive with recorded or simulated noise), where each filter variant takes
+//! its models from, and the outage windows — with every reference to another unit, table or
+//! time span checked here, so `driftlab check` finds them.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use nalgebra::Vector3;
+use toml::Spanned;
+
+use crate::config::pipeline::{
+    DriveSource, DriveSpec, EXPLICIT_DT_S, FilterErrors, FilterSpec, ImuSource, InitialState, NavigationSpec,
+    NoCorrelationPolicy, OutagePlan, SimulatedDrive, UnitNavSpec, UnitSpec,
+};
+use crate::config::schema::{
+    RawFilter, RawOutages, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
+};
+use crate::config::simulate::axis_model;
+use crate::config::units::{Dimension, parse_quantity_as, suggest};
+use crate::config::validate::Validator;
+use crate::imu_log::Sensor;
+use crate::nav::earth::Geodetic;
+use crate::nav::mechanization::NavState;
+use crate::nav::outage::{OutageSchedule, OutageWindow, Spacing};
+use crate::sim::trajectory::TrajectorySpec;
+use crate::stochastic::process::Process;
+
+/// The trajectory presets `profile` accepts.
+const PROFILES: [&str; 1] = ["straight-with-turns"];
+
+/// The values `errors` accepts.
+const ERRORS: [&str; 4] = ["acf", "selected", "explicit", "simulated"];
+
+/// Default start of a simulated drive: latitude [deg], longitude [deg], height [m] (Wuhan, the
+/// KF-GINS data sets' area).
+const DEFAULT_START: [f64; 3] = [30.528, 114.356, 22.0];
+
+/// What the navigation checks need to know about the rest of the pipeline.
+pub(crate) struct Context<'a> {
+    pub units: &'a [UnitSpec],
+    /// Span of each unit's table, by id.
+    pub unit_spans: &'a BTreeMap<String, Range<usize>>,
+    pub has_models: bool,
+    pub has_acf: bool,
+}
+
+/// The raw navigation tables of a pipeline.
+pub(crate) struct RawNavigation {
+    pub trajectory: Option<Spanned<RawTrajectory>>,
+    pub filters: BTreeMap<String, Spanned<RawFilter>>,
+    pub outages: Option<Spanned<RawOutages>>,
+}
+
+/// Validate `[unit.nav]` (defaults when absent).
+pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> UnitNavSpec {
+    let mut spec = UnitNavSpec::default();
+    let Some(raw) = raw else { return spec };
+    let n = raw.into_inner();
+    if let Some(l) = &n.lever_arm_m {
+        match l.get_ref().as_slice() {
+            [x, y, z] if [x, y, z].iter().all(|c| c.is_finite()) => {
+                spec.lever_arm_b_m = [*x, *y, *z];
+            }
+            other => v.report(
+                l.span(),
+                format!(
+                    "`lever_arm_m` needs 3 finite components (forward, right, down in m), got {}",
+                    other.len()
+                ),
+                Some("e.g. `lever_arm_m = [0.0, -0.05, 0.0]`".into()),
+            ),
+        }
+    }
+    if let Some(s) = &n.gnss_sigma_m {
+        if positive3(s.get_ref()) {
+            spec.gnss_sd_ned_m = *s.get_ref();
+        } else {
+            v.report(s.span(), "GNSS σ must be positive metres", None);
+        }
+    }
+    spec.velocity_update = n.velocity_update.unwrap_or(false);
+    if let Some(a) = &n.attitude_sd_deg {
+        if positive3(a.get_ref()) {
+            spec.attitude_sd_rad = a.get_ref().map(f64::to_radians);
+        } else {
+            v.report(a.span(), "attitude σ must be positive degrees", None);
+        }
+    }
+    if let Some(m) = &n.moving_speed_m_s {
+        if m.get_ref().is_finite() && *m.get_ref() > 0.0 {
+            spec.moving_speed_m_s = *m.get_ref();
+        } else {
+            v.report(m.span(), "`moving_speed_m_s` must be a positive speed", None);
+        }
+    }
+    if let Some(i) = n.initial {
+        let i = i.into_inner();
+        let [lat, lon, h] = i.position;
+        let all_finite = [lat, lon, h]
+            .iter()
+            .chain(&i.velocity_ned_m_s)
+            .chain(&i.rpy_deg)
+            .chain([i.time_s.get_ref()])
+            .all(|x| x.is_finite());
+        if all_finite && lat.abs() < 90.0 {
+            spec.initial = Some(InitialState {
+                time_s: *i.time_s.get_ref(),
+                state: NavState::from_euler(
+                    Geodetic::from_degrees(lat, lon, h),
+                    Vector3::from(i.velocity_ned_m_s),
+                    i.rpy_deg.map(f64::to_radians),
+                ),
+            });
+        } else {
+            v.report(
+                i.time_s.span(),
+                "the initial state needs finite values and a latitude inside (−90°, 90°)",
+                None,
+            );
+        }
+    }
+    spec
+}
+
+fn positive3(x: &[f64; 3]) -> bool {
+    x.iter().all(|c| c.is_finite() && *c > 0.0)
+}
+
+/// Validate the navigation tables; `None` without filters (after reporting tables that need
+/// them).
+pub(crate) fn navigation_spec(
+    v: &mut Validator,
+    raw: RawNavigation,
+    cx: &Context<'_>,
+) -> Option<NavigationSpec> {
+    if raw.filters.is_empty() {
+        for span in [
+            raw.trajectory.as_ref().map(Spanned::span),
+            raw.outages.as_ref().map(Spanned::span),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            v.report(
+                span,
+                "this table needs at least one `[filter.<name>]` to navigate with",
+                Some("add e.g. `[filter.standard]` with `errors = \"acf\"`".into()),
+            );
+        }
+        return None;
+    }
+    let first_filter_span = raw
+        .filters
+        .values()
+        .next()
+        .map(Spanned::span)
+        .expect("not empty");
+    let simulated = raw.trajectory.as_ref().and_then(|t| trajectory(v, t));
+    let drives = drives(v, raw.trajectory.as_ref(), cx);
+    let filters: Vec<FilterSpec> = raw
+        .filters
+        .into_iter()
+        .filter_map(|(name, f)| filter(v, name, f, &drives, cx))
+        .collect();
+    let duration = simulated.as_ref().map(|s| s.trajectory.duration_s());
+    let (outages, convergence_s) = match raw.outages {
+        Some(o) => outages(v, o, duration)?,
+        None => (OutagePlan::None, 0.0),
+    };
+    if drives.is_empty() {
+        v.report(
+            first_filter_span,
+            "no drive to run the filters on",
+            Some(
+                "give a unit `[unit.dynamic]` and `[unit.gnss]`, or add `[trajectory]` for a simulated drive"
+                    .into(),
+            ),
+        );
+        return None;
+    }
+    Some(NavigationSpec {
+        drives,
+        simulated,
+        filters,
+        outages,
+        convergence_s,
+    })
+}
+
+/// `[trajectory]` → the simulated drive.
+fn trajectory(v: &mut Validator, t: &Spanned<RawTrajectory>) -> Option<SimulatedDrive> {
+    let t = t.get_ref();
+    let profile = t.profile.get_ref();
+    if !PROFILES.contains(&profile.as_str()) {
+        let help = suggest(profile, &PROFILES)
+            .map(|s| format!("did you mean `{s}`? "))
+            .unwrap_or_default();
+        v.report(
+            t.profile.span(),
+            format!("unknown trajectory profile `{profile}`"),
+            Some(format!("{help}profiles: {}", PROFILES.join(", "))),
+        );
+        return None;
+    }
+    let [lat, lon, h] = t.start.as_ref().map_or(DEFAULT_START, |s| *s.get_ref());
+    if !(lat.abs() < 89.0 && lon.is_finite() && h.is_finite()) {
+        let span = t.start.as_ref().map_or(t.profile.span(), Spanned::span);
+        v.report(
+            span,
+            "the start must be [latitude deg, longitude deg, height m] away from the poles",
+            None,
+        );
+    }
+    let mut spec = TrajectorySpec::straight_with_turns(0.0, Geodetic::from_degrees(lat, lon, h));
+    if let Some(heading) = t.heading_deg {
+        spec.initial_heading_rad = heading.to_radians();
+    }
+    if let Some(d) = &t.duration_s {
+        let full = spec.duration_s();
+        if d.get_ref().is_finite() && *d.get_ref() > 0.0 && *d.get_ref() <= full {
+            spec = spec.cut_to(*d.get_ref());
+        } else {
+            v.report(
+                d.span(),
+                format!("`duration_s` must lie in (0, {full}] s for profile `{profile}`"),
+                None,
+            );
+        }
+    }
+    let mut rate = |r: &Spanned<f64>, key: &str| {
+        let ok = r.get_ref().is_finite() && *r.get_ref() > 0.0;
+        if !ok {
+            v.report(r.span(), format!("`{key}` must be a positive rate in Hz"), None);
+        }
+        ok
+    };
+    let rates_ok = rate(&t.imu_rate_hz, "imu_rate_hz") & rate(&t.gnss_rate_hz, "gnss_rate_hz");
+    let sd = t.gnss_sigma_m.as_ref().map_or([0.5, 0.5, 1.0], |s| *s.get_ref());
+    if !sd.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        let span = t.gnss_sigma_m.as_ref().map(Spanned::span).expect("given");
+        v.report(span, "GNSS σ must be non-negative metres", None);
+    }
+    rates_ok.then(|| SimulatedDrive {
+        trajectory: spec,
+        imu_rate_hz: *t.imu_rate_hz.get_ref(),
+        gnss_rate_hz: *t.gnss_rate_hz.get_ref(),
+        gnss_sd_ned_m: sd,
+        seed: t.seed.unwrap_or(0),
+    })
+}
+
+/// The static sampling rate [Hz] of a unit's static log, when known before reading it.
+fn static_rate(u: &UnitSpec) -> Option<f64> {
+    match u.static_log.as_ref()? {
+        ImuSource::Simulated(s) => Some(s.rate_hz),
+        ImuSource::File { spec, .. } => spec.rate_hz,
+    }
+}
+
+/// The drives: every unit's recorded dynamic log, and the simulated drive.
+fn drives(
+    v: &mut Validator,
+    t: Option<&Spanned<RawTrajectory>>,
+    cx: &Context<'_>,
+) -> Vec<DriveSpec> {
+    let mut drives = Vec::new();
+    for u in cx.units {
+        if u.dynamic.is_none() {
+            continue;
+        }
+        if u.gnss.is_none() {
+            v.report(
+                cx.unit_spans[&u.id].clone(),
+                format!("unit `{}` has a dynamic log but no `[unit.gnss]` to navigate with", u.id),
+                Some("add `[unit.gnss]` with the GNSS solution of the drive".into()),
+            );
+            continue;
+        }
+        drives.push(DriveSpec {
+            unit: u.id.clone(),
+            source: DriveSource::Recorded,
+        });
+    }
+    let Some(t) = t else { return drives };
+    let imu_rate = *t.get_ref().imu_rate_hz.get_ref();
+    let rate_check = |v: &mut Validator, u: &UnitSpec, span: Range<usize>, what: &str| {
+        if let Some(r) = static_rate(u)
+            && (r - imu_rate).abs() > 1e-9 * imu_rate
+        {
+            v.report(
+                span,
+                format!(
+                    "unit `{}`'s static log is sampled at {r} Hz but the drive's IMU at {imu_rate} Hz; {what} is never resampled",
+                    u.id
+                ),
+                Some(format!("set `imu_rate_hz = {r}`")),
+            );
+        }
+    };
+    match &t.get_ref().noise_from {
+        Some(n) => match cx.units.iter().find(|u| &u.id == n.get_ref()) {
+            Some(u) if u.static_log.is_some() => {
+                rate_check(v, u, n.span(), "the recorded noise");
+                drives.push(DriveSpec {
+                    unit: u.id.clone(),
+                    source: DriveSource::SimulatedRecordedNoise {
+                        noise_unit: u.id.clone(),
+                    },
+                });
+            }
+            Some(u) => v.report(
+                n.span(),
+                format!("unit `{}` has no static log to take noise from", u.id),
+                None,
+            ),
+            None => unknown_unit(v, n, cx),
+        },
+        None => {
+            let mut any = false;
+            for u in cx.units.iter().filter(|u| u.dynamic.is_none()) {
+                if let Some(ImuSource::Simulated(_)) = &u.static_log {
+                    rate_check(v, u, t.span(), "a simulated model");
+                    any = true;
+                    drives.push(DriveSpec {
+                        unit: u.id.clone(),
+                        source: DriveSource::SimulatedModelNoise,
+                    });
+                }
+            }
+            if !any {
+                v.report(
+                    t.span(),
+                    "the simulated drive has no noise source",
+                    Some(
+                        "set `noise_from = \"<unit>\"` (a unit with a static log), or give a unit a `[unit.static.simulate]` model"
+                            .into(),
+                    ),
+                );
+            }
+        }
+    }
+    drives
+}
+
+fn unknown_unit(v: &mut Validator, name: &Spanned<String>, cx: &Context<'_>) {
+    let ids: Vec<&str> = cx.units.iter().map(|u| u.id.as_str()).collect();
+    let help = suggest(name.get_ref(), &ids)
+        .map(|s| format!("did you mean `{s}`? "))
+        .unwrap_or_default();
+    v.report(
+        name.span(),
+        format!("no unit `{}`", name.get_ref()),
+        Some(format!("{help}units: {}", ids.join(", "))),
+    );
+}
+
+/// One `[filter.<name>]`.
+fn filter(
+    v: &mut Validator,
+    name: String,
+    raw: Spanned<RawFilter>,
+    drives: &[DriveSpec],
+    cx: &Context<'_>,
+) -> Option<FilterSpec> {
+    let span = raw.span();
+    let f = raw.into_inner();
+    let kind = f.errors.get_ref().as_str();
+    if !ERRORS.contains(&kind) {
+        let help = suggest(kind, &ERRORS)
+            .map(|s| format!("did you mean `{s}`? "))
+            .unwrap_or_default();
+        v.report(
+            f.errors.span(),
+            format!("unknown filter errors `{kind}`"),
+            Some(format!("{help}allowed: {}", ERRORS.join(", "))),
+        );
+        return None;
+    }
+    // The units whose results this variant reads.
+    let sources: Vec<&UnitSpec> = match &f.models_from {
+        Some(m) => match cx.units.iter().find(|u| &u.id == m.get_ref()) {
+            Some(u) => vec![u],
+            None => {
+                unknown_unit(v, m, cx);
+                return None;
+            }
+        },
+        None => drives
+            .iter()
+            .filter_map(|d| cx.units.iter().find(|u| u.id == d.unit))
+            .collect(),
+    };
+    let at = f.models_from.as_ref().map_or(f.errors.span(), Spanned::span);
+    let explicit = kind == "explicit";
+    match (explicit, &f.gyro, &f.accel) {
+        (true, Some(_), Some(_)) | (false, None, None) => {}
+        (true, ..) => v.report(
+            span.clone(),
+            "`errors = \"explicit\"` needs both a `gyro` and an `accel` model",
+            Some("e.g. `gyro = { wn = \"0.3 deg/√h\", gm = [{ sigma = \"10 deg/h\", tau = \"300 s\" }] }`".into()),
+        ),
+        (false, g, a) => {
+            let span = g.as_ref().or(a.as_ref()).map(Spanned::span).expect("one given");
+            v.report(
+                span,
+                format!("`gyro`/`accel` models are read only with `errors = \"explicit\"`, not `{kind}`"),
+                None,
+            );
+        }
+    }
+    if !explicit {
+        for u in &sources {
+            let bad = match kind {
+                "simulated" => !matches!(u.static_log, Some(ImuSource::Simulated(_))),
+                _ => u.static_log.is_none(),
+            };
+            if bad {
+                let needs = if kind == "simulated" {
+                    "a simulated static log (`[unit.static.simulate]`)"
+                } else {
+                    "a static log"
+                };
+                v.report(
+                    at.clone(),
+                    format!("`errors = \"{kind}\"` reads unit `{}`'s models, but it has no {needs}", u.id),
+                    Some("set `models_from` to a unit with one, or use `errors = \"explicit\"`".into()),
+                );
+            }
+        }
+    }
+    if kind == "selected" && !cx.has_models {
+        v.report(
+            f.errors.span(),
+            "`errors = \"selected\"` needs the model selection of `[models]`",
+            Some("add `[models]` with `set = \"paper-44\"` (or a list of models)".into()),
+        );
+    }
+    if kind == "acf" && !cx.has_acf {
+        v.report(
+            f.errors.span(),
+            "`errors = \"acf\"` needs the ACF analysis, which `[analysis.acf]` disables",
+            None,
+        );
+    }
+    let no_correlation = match &f.no_correlation {
+        None => NoCorrelationPolicy::Constant,
+        Some(p) if kind != "acf" => {
+            v.report(p.span(), "`no_correlation` applies to `errors = \"acf\"` only", None);
+            NoCorrelationPolicy::Constant
+        }
+        Some(p) => match p.get_ref().as_str() {
+            "constant" => NoCorrelationPolicy::Constant,
+            "tentative" => NoCorrelationPolicy::Tentative,
+            other => {
+                v.report(
+                    p.span(),
+                    format!("unknown `no_correlation` policy `{other}`"),
+                    Some("use `constant` (random constant with the sample σ) or `tentative` (the refused fit)".into()),
+                );
+                NoCorrelationPolicy::Constant
+            }
+        },
+    };
+    let turn_on_bias_sd = f.turn_on_bias.as_ref().and_then(|t| turn_on_bias(v, t));
+    let errors = match kind {
+        "acf" => FilterErrors::Acf(no_correlation),
+        "selected" => FilterErrors::Selected,
+        "simulated" => FilterErrors::Simulated,
+        _ => FilterErrors::Explicit(Box::new(explicit_models(v, &f)?)),
+    };
+    Some(FilterSpec {
+        name,
+        errors,
+        models_from: f.models_from.map(Spanned::into_inner),
+        turn_on_bias_sd,
+    })
+}
+
+/// The explicit gyro and accel models, per-sample at [`EXPLICIT_DT_S`], the same for the
+/// three axes of a sensor.
+fn explicit_models(v: &mut Validator, f: &RawFilter) -> Option<[Vec<Process>; 6]> {
+    let mut per_sensor = Vec::new();
+    for (sensor, m) in [(Sensor::Gyro, &f.gyro), (Sensor::Accel, &f.accel)] {
+        let m = m.as_ref()?;
+        if let Some(b) = &m.get_ref().bias {
+            v.report(
+                b.span(),
+                "a filter model has no constant `bias`",
+                Some("a bias the filter should estimate is a `turn_on_bias` of the variant".into()),
+            );
+            return None;
+        }
+        let (_, model) = axis_model(v, sensor, m.get_ref(), EXPLICIT_DT_S)?;
+        if model.is_empty() {
+            v.report(m.span(), "this model has no process", None);
+            return None;
+        }
+        per_sensor.push(model);
+    }
+    let (g, a) = (&per_sensor[0], &per_sensor[1]);
+    Some([
+        g.clone(),
+        g.clone(),
+        g.clone(),
+        a.clone(),
+        a.clone(),
+        a.clone(),
+    ])
+}
+
+/// `turn_on_bias = { gyro, accel }` → [gyro rad/s, accel m/s²].
+fn turn_on_bias(v: &mut Validator, t: &Spanned<RawTurnOnBias>) -> Option<[f64; 2]> {
+    let t = t.get_ref();
+    let mut out = [0.0; 2];
+    let mut ok = true;
+    for (slot, (q, dim)) in out.iter_mut().zip([
+        (&t.gyro, Dimension::ANGULAR_RATE),
+        (&t.accel, Dimension::ACCELERATION),
+    ]) {
+        match parse_quantity_as(q.get_ref(), dim) {
+            Ok(x) if x.is_finite() && x > 0.0 => *slot = x,
+            Ok(_) => {
+                v.report(q.span(), "a turn-on bias σ must be positive", None);
+                ok = false;
+            }
+            Err(e) => {
+                v.report(q.span(), e.to_string(), None);
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(out)
+}
+
+/// `[outages]` → the plan and the convergence time; windows are checked against the drive's
+/// `duration_s` when it is known now (simulated drives).
+fn outages(
+    v: &mut Validator,
+    raw: Spanned<RawOutages>,
+    duration: Option<f64>,
+) -> Option<(OutagePlan, f64)> {
+    let o = raw.into_inner();
+    let convergence = match &o.convergence_s {
+        Some(c) if !(c.get_ref().is_finite() && *c.get_ref() >= 0.0) => {
+            v.report(c.span(), "`convergence_s` must be non-negative seconds", None);
+            0.0
+        }
+        Some(c) => *c.get_ref(),
+        None => 0.0,
+    };
+    let plan = match (o.windows_s, o.schedule) {
+        (Some(w), None) => {
+            let mut windows: Vec<OutageWindow> = Vec::new();
+            for item in w.get_ref() {
+                let [a, b] = *item.get_ref();
+                let previous_end = windows.last().map_or(f64::NEG_INFINITY, |w| w.end_s);
+                let problem = if !(a.is_finite() && b.is_finite() && a < b) {
+                    Some("an outage is [start, end] with start < end".to_owned())
+                } else if a < previous_end {
+                    Some(format!(
+                        "this outage starts before the previous one ends ({previous_end} s)"
+                    ))
+                } else if a < convergence {
+                    Some(format!(
+                        "this outage starts at {a} s, before the end of the {convergence} s convergence period"
+                    ))
+                } else if let Some(d) = duration.filter(|d| b > *d) {
+                    Some(format!(
+                        "this outage ends at {b} s, after the end of the {d} s simulated drive"
+                    ))
+                } else {
+                    None
+                };
+                match problem {
+                    Some(message) => v.report(item.span(), message, None),
+                    None => windows.push(OutageWindow {
+                        start_s: a,
+                        end_s: b,
+                    }),
+                }
+            }
+            OutagePlan::Windows(windows)
+        }
+        (None, Some(s)) => OutagePlan::Schedule(schedule(v, s, convergence, duration)?),
+        (None, None) => OutagePlan::None,
+        (Some(_), Some(s)) => {
+            v.report(
+                s.span(),
+                "`[outages]` takes either `windows_s` or `schedule`, not both",
+                None,
+            );
+            return None;
+        }
+    };
+    Some((plan, convergence))
+}
+
+fn schedule(
+    v: &mut Validator,
+    s: Spanned<RawSchedule>,
+    convergence: f64,
+    duration: Option<f64>,
+) -> Option<OutageSchedule> {
+    let span = s.span();
+    let s = s.into_inner();
+    let nonneg = |x: &Spanned<f64>| x.get_ref().is_finite() && *x.get_ref() >= 0.0;
+    let length = *s.length_s.get_ref();
+    if !(length.is_finite() && length > 0.0) {
+        v.report(s.length_s.span(), "`length_s` must be positive seconds", None);
+        return None;
+    }
+    for x in [Some(&s.start_s), s.end_margin_s.as_ref(), s.gap_s.as_ref()]
+        .into_iter()
+        .flatten()
+    {
+        if !nonneg(x) {
+            v.report(x.span(), "this must be non-negative seconds", None);
+            return None;
+        }
+    }
+    let start = *s.start_s.get_ref();
+    if start < convergence {
+        v.report(
+            s.start_s.span(),
+            format!("the first outage starts at {start} s, before the end of the {convergence} s convergence period"),
+            None,
+        );
+    }
+    let spacing = match (&s.every_s, &s.gap_s) {
+        (Some(p), None) if p.get_ref().is_finite() && *p.get_ref() >= length => {
+            Spacing::Period(*p.get_ref())
+        }
+        (Some(p), None) => {
+            v.report(
+                p.span(),
+                format!("`every_s` (start to start) must be at least the {length} s length"),
+                None,
+            );
+            return None;
+        }
+        (None, Some(g)) => Spacing::Gap(*g.get_ref()),
+        _ => {
+            v.report(
+                span,
+                "a schedule takes exactly one of `every_s` (start to start) and `gap_s` (GNSS between outages)",
+                Some("e.g. `schedule = { start_s = 40, length_s = 15, gap_s = 30, end_margin_s = 30 }`".into()),
+            );
+            return None;
+        }
+    };
+    let margin = s.end_margin_s.as_ref().map_or(0.0, |m| *m.get_ref());
+    if let Some(d) = duration
+        && start + length > d - margin
+    {
+        v.report(
+            s.start_s.span(),
+            format!("no outage fits: the first would end at {} s, after {} s (the {d} s drive less the end margin)", start + length, d - margin),
+            None,
+        );
+    }
+    Some(OutageSchedule {
+        first_start_s: start,
+        lengths_s: vec![length],
+        spacing,
+        end_margin_s: margin,
+        max_count: s.count.map(|c| c.into_inner() as usize),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::{ConfigError, parse};
+
+    /// A unit with a simulated static log and a simulated 600 s drive, plus `extra`.
+    fn pipeline(extra: &str) -> String {
+        format!(
+            r#"
+[pipeline]
+name = "t"
+
+[[unit]]
+id = "a"
+[unit.static.simulate]
+rate_hz = 100
+duration_s = 60
+[unit.static.simulate.gyro]
+wn = "0.3 deg/√h"
+[unit.static.simulate.accel]
+wn = "0.05 m/s/√h"
+
+[trajectory]
+profile = "straight-with-turns"
+duration_s = 600
+imu_rate_hz = 100
+gnss_rate_hz = 1
+{extra}
+"#
+        )
+    }
+
+    /// The messages of the diagnostics, with their 1-based line.
+    fn errors(text: &str) -> Vec<(String, usize)> {
+        match parse(text, "t.toml", std::path::Path::new(".")) {
+            Ok(_) => Vec::new(),
+            Err(ConfigError::Invalid { diagnostics, .. }) => diagnostics
+                .into_iter()
+                .map(|d| (d.message, d.line_col.map_or(0, |l| l.0)))
+                .collect(),
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    fn line_of(text: &str, needle: &str) -> usize {
+        text.lines().position(|l| l.contains(needle)).unwrap() + 1
+    }
+
+    #[test]
+    fn a_valid_navigation_pipeline_resolves_drives_filters_and_windows() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\n[filter.true]\nerrors = \"simulated\"\nturn_on_bias = { gyro = \"36 deg/h\", accel = \"1 mg\" }\n[outages]\nwindows_s = [[200, 260]]\nconvergence_s = 100",
+        );
+        let p = parse(&text, "t.toml", std::path::Path::new(".")).unwrap();
+        let nav = p.navigation.unwrap();
+        assert_eq!(nav.drives.len(), 1);
+        assert_eq!(nav.drives[0].unit, "a");
+        // Filters in name order; 36 deg/h = 1e-2 deg/s = 1.745329e-4 rad/s, 1 mg = 9.80665e-3 m/s².
+        assert_eq!(nav.filters[0].name, "std");
+        let [g, a] = nav.filters[1].turn_on_bias_sd.unwrap();
+        assert!((g - 36f64.to_radians() / 3600.0).abs() < 1e-15);
+        assert!((a - 9.80665e-3).abs() < 1e-15);
+        assert_eq!(nav.simulated.unwrap().trajectory.duration_s(), 600.0);
+    }
+
+    #[test]
+    fn an_outage_outside_the_simulated_drive_is_located() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\n[outages]\nwindows_s = [[200, 260], [580, 640]]",
+        );
+        let e = errors(&text);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].0.contains("ends at 640 s, after the end of the 600 s"), "{e:?}");
+        assert_eq!(e[0].1, line_of(&text, "windows_s"));
+        // Before the convergence period, and overlapping.
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\n[outages]\nwindows_s = [[50, 100], [300, 360], [350, 400]]\nconvergence_s = 120",
+        );
+        let e = errors(&text);
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert!(e[0].0.contains("before the end of the 120 s convergence"), "{e:?}");
+        assert!(e[1].0.contains("before the previous one ends (360 s)"), "{e:?}");
+    }
+
+    #[test]
+    fn an_unknown_models_from_unit_is_located_with_a_suggestion() {
+        let text = pipeline("[filter.std]\nerrors = \"acf\"\nmodels_from = \"b\"");
+        let e = errors(&text);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, "no unit `b`");
+        assert_eq!(e[0].1, line_of(&text, "models_from"));
+    }
+
+    #[test]
+    fn selected_needs_models_and_explicit_needs_both_sensors() {
+        let text = pipeline("[filter.ext]\nerrors = \"selected\"");
+        let e = errors(&text);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].0.contains("needs the model selection of `[models]`"), "{e:?}");
+        assert_eq!(e[0].1, line_of(&text, "selected"));
+        let text = pipeline("[filter.ds]\nerrors = \"explicit\"\ngyro = { wn = \"0.3 deg/√h\" }");
+        let e = errors(&text);
+        assert!(e[0].0.contains("needs both a `gyro` and an `accel`"), "{e:?}");
+    }
+
+    #[test]
+    fn a_lever_arm_needs_three_components() {
+        let text = pipeline("[filter.std]\nerrors = \"acf\"").replace(
+            "[trajectory]",
+            "[unit.nav]\nlever_arm_m = [0.1, 0.2]\n[trajectory]",
+        );
+        let e = errors(&text);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].0.contains("needs 3 finite components"), "{e:?}");
+        assert_eq!(e[0].1, line_of(&text, "lever_arm_m"));
+    }
+
+    #[test]
+    fn navigation_tables_without_a_filter_are_reported() {
+        let e = errors(&pipeline(""));
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].0.contains("needs at least one `[filter.<name>]`"), "{e:?}");
+    }
+}

@@ -1,0 +1,294 @@
+//! Navigation results as tables and text: a variant's solution (`solution.csv`), its
+//! per-outage errors (`outages.csv`), and the comparison of the variants on a drive in the
+//! shape of the paper's Table 6 (`navigation.csv`: per outage the maximum horizontal error of
+//! every variant, then RMS, mean and maximum over the outages and the drift in % of the
+//! distance travelled).
+
+use std::fmt::Write as _;
+
+use crate::io::artefact::{CsvTable, num, opt};
+use crate::nav::error_model::StateKind;
+use crate::nav::outage::{OutageReport, Stats};
+use crate::stages::navigate::{DriveRun, VariantRun};
+
+/// The SI unit of a sensor state's value.
+fn state_unit(kind: StateKind, sensor_unit: &str) -> String {
+    match kind {
+        StateKind::RampSlope => format!("{sensor_unit}/s"),
+        StateKind::ScaleFactor { .. } => "-".to_owned(),
+        _ => sensor_unit.to_owned(),
+    }
+}
+
+/// The solution of one variant: time, position, velocity, attitude, their σ, the per-channel
+/// bias estimates and every sensor-state estimate, units in the headers.
+pub fn solution_table(v: &VariantRun) -> CsvTable {
+    let mut header: Vec<String> = [
+        "time_s",
+        "lat_deg",
+        "lon_deg",
+        "height_m",
+        "vn_m_s",
+        "ve_m_s",
+        "vd_m_s",
+        "roll_deg",
+        "pitch_deg",
+        "yaw_deg",
+        "sd_n_m",
+        "sd_e_m",
+        "sd_d_m",
+        "sd_vn_m_s",
+        "sd_ve_m_s",
+        "sd_vd_m_s",
+        "sd_att_n_deg",
+        "sd_att_e_deg",
+        "sd_att_d_deg",
+        "gnss_updated",
+        "in_outage",
+    ]
+    .map(str::to_owned)
+    .to_vec();
+    for s in v.model.model.states() {
+        let unit = state_unit(s.kind, s.channel_id().sensor.si_unit());
+        header.push(format!("{} [{unit}]", s.label()));
+    }
+    let mut t = CsvTable::from_columns(header);
+    for e in &v.solution.epochs {
+        let [roll, pitch, yaw] = e.euler_rad().map(f64::to_degrees);
+        let sd = e.pos_sd_ned_m();
+        let mut row = vec![
+            num(e.time_s),
+            num(e.state.pos.lat_rad.to_degrees()),
+            num(e.state.pos.lon_rad.to_degrees()),
+            num(e.state.pos.height_m),
+            num(e.state.vel_ned_m_s.x),
+            num(e.state.vel_ned_m_s.y),
+            num(e.state.vel_ned_m_s.z),
+            num(roll),
+            num(pitch),
+            num(yaw),
+            num(sd[0]),
+            num(sd[1]),
+            num(sd[2]),
+            num(e.vel_sd_ned_m_s[0]),
+            num(e.vel_sd_ned_m_s[1]),
+            num(e.vel_sd_ned_m_s[2]),
+            num(e.att_sd_rad[0].to_degrees()),
+            num(e.att_sd_rad[1].to_degrees()),
+            num(e.att_sd_rad[2].to_degrees()),
+            e.gnss_updated.to_string(),
+            e.in_outage.to_string(),
+        ];
+        let n = v.model.model.n_sensor_states();
+        match &e.sensor_states {
+            Some(x) => row.extend(x.iter().map(|x| num(*x))),
+            None => row.extend(std::iter::repeat_n(String::new(), n)),
+        }
+        t.push(row);
+    }
+    t
+}
+
+/// Per outage: window, maximum horizontal error, horizontal error at the end, maximum
+/// |height| and 3D error, maximum attitude errors and the distance travelled.
+pub fn outages_table(r: &OutageReport) -> CsvTable {
+    let mut t = CsvTable::new(&[
+        "outage",
+        "start_s",
+        "end_s",
+        "length_s",
+        "samples",
+        "max_horizontal_m",
+        "end_horizontal_m",
+        "max_abs_height_m",
+        "max_3d_m",
+        "max_abs_roll_deg",
+        "max_abs_pitch_deg",
+        "max_abs_heading_deg",
+        "distance_m",
+        "max_horizontal_percent_of_distance",
+    ]);
+    for o in &r.outages {
+        let att = o.max_abs_att_rad.map(|a| a.map(f64::to_degrees));
+        t.push(vec![
+            o.index.to_string(),
+            num(o.window.start_s),
+            num(o.window.end_s),
+            num(o.window.length_s()),
+            o.samples.to_string(),
+            num(o.max_horizontal_m),
+            num(o.end_horizontal_m),
+            num(o.max_abs_height_m),
+            num(o.max_3d_m),
+            opt(att.map(|a| a[0])),
+            opt(att.map(|a| a[1])),
+            opt(att.map(|a| a[2])),
+            num(o.distance_m),
+            num(if o.distance_m > 0.0 {
+                100.0 * o.max_horizontal_m / o.distance_m
+            } else {
+                f64::NAN
+            }),
+        ]);
+    }
+    t
+}
+
+/// The variants side by side (the paper's Table 6): one row per outage with its start [s
+/// after the first filter epoch], length and distance, and each variant's maximum horizontal
+/// error [m]; then rows `rms`, `mean`, `max` of those maxima and `percent_of_distance`
+/// (Σ max / Σ distance × 100).
+pub fn comparison_table(run: &DriveRun) -> CsvTable {
+    let mut header: Vec<String> = ["outage", "start_s", "length_s", "distance_m"]
+        .map(str::to_owned)
+        .to_vec();
+    for v in &run.variants {
+        header.push(format!("{}_max_horizontal_m", v.model.name));
+    }
+    let mut t = CsvTable::from_columns(header);
+    let t0 = run.start.time_s;
+    for (i, w) in run.windows.iter().enumerate() {
+        let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
+        let distance = run
+            .variants
+            .first()
+            .and_then(metric)
+            .map_or(f64::NAN, |o| o.distance_m);
+        let mut row = vec![
+            (i + 1).to_string(),
+            num(w.start_s - t0),
+            num(w.length_s()),
+            num(distance),
+        ];
+        row.extend(
+            run.variants
+                .iter()
+                .map(|v| opt(metric(v).map(|o| o.max_horizontal_m))),
+        );
+        t.push(row);
+    }
+    let stats: [(&str, fn(&Stats) -> f64); 3] =
+        [("rms", |s| s.rms), ("mean", |s| s.mean), ("max", |s| s.max)];
+    for (name, get) in stats {
+        let mut row = vec![name.to_owned(), String::new(), String::new(), String::new()];
+        row.extend(
+            run.variants
+                .iter()
+                .map(|v| num(get(&v.report.summary.max_horizontal))),
+        );
+        t.push(row);
+    }
+    let mut row = vec![
+        "percent_of_distance".to_owned(),
+        String::new(),
+        String::new(),
+        run.variants
+            .first()
+            .map_or(String::new(), |v| num(v.report.summary.total_distance_m)),
+    ];
+    row.extend(
+        run.variants
+            .iter()
+            .map(|v| num(v.report.summary.relative_horizontal_percent)),
+    );
+    t.push(row);
+    t
+}
+
+/// The text block of one drive: start, variants (states, origin, notes, run time) and the
+/// per-outage comparison.
+pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
+    let mut t = String::new();
+    let s = &run.start;
+    let _ = writeln!(t, "\nnavigation: drive `{drive}` ({source})");
+    let _ = writeln!(
+        t,
+        "  start at t = {:.3} s, {} (rest {:.1} s): roll {:.3} deg, pitch {:.3} deg, heading {:.3} deg",
+        s.time_s, s.method, s.rest_s, s.rpy_deg[0], s.rpy_deg[1], s.rpy_deg[2]
+    );
+    if let Some(b) = s.gyro_bias_rad_s {
+        let _ = writeln!(
+            t,
+            "  gyro bias from the rest mean, removed before filtering: [{:.4}, {:.4}, {:.4}] deg/s",
+            b[0].to_degrees(),
+            b[1].to_degrees(),
+            b[2].to_degrees()
+        );
+    }
+    for v in &run.variants {
+        let _ = writeln!(
+            t,
+            "  filter `{}`: {} states, {}; filter run {:.3} s",
+            v.model.name,
+            v.model.model.n_states(),
+            v.model.origin,
+            v.filter_s
+        );
+        for n in &v.model.notes {
+            let _ = writeln!(t, "    note: {n}");
+        }
+        if let Some(c) = &v.report.consistency_outages {
+            let _ = writeln!(
+                t,
+                "    consistency in outages: {:.1} % of epochs inside 3σ on all axes, NEES inside its {:.0} % band on {:.1} % (mean NEES {:.2})",
+                100.0 * c.share_all_within_3sigma,
+                95.0,
+                100.0 * c.share_nees_in_band,
+                c.mean_nees
+            );
+        }
+    }
+    if run.windows.is_empty() {
+        let _ = writeln!(t, "  no outage");
+        return t;
+    }
+    let _ = write!(t, "  outage  start [s]  length [s]  distance [m]");
+    for v in &run.variants {
+        let _ = write!(t, "  {:>14}", format!("{} [m]", v.model.name));
+    }
+    let _ = writeln!(t, "   (max horizontal error)");
+    for (i, w) in run.windows.iter().enumerate() {
+        let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
+        let d = run
+            .variants
+            .first()
+            .and_then(metric)
+            .map_or(f64::NAN, |o| o.distance_m);
+        let _ = write!(
+            t,
+            "  {:>6}  {:>9.1}  {:>10.1}  {:>12.1}",
+            i + 1,
+            w.start_s - s.time_s,
+            w.length_s(),
+            d
+        );
+        for v in &run.variants {
+            match metric(v) {
+                Some(o) => {
+                    let _ = write!(t, "  {:>14.2}", o.max_horizontal_m);
+                }
+                None => {
+                    let _ = write!(t, "  {:>14}", "—");
+                }
+            }
+        }
+        let _ = writeln!(t);
+    }
+    for (name, get) in [
+        ("RMS", (|s: &Stats| s.rms) as fn(&Stats) -> f64),
+        ("mean", |s| s.mean),
+        ("max", |s| s.max),
+    ] {
+        let _ = write!(t, "  {:>43}", format!("{name} [m]"));
+        for v in &run.variants {
+            let _ = write!(t, "  {:>14.2}", get(&v.report.summary.max_horizontal));
+        }
+        let _ = writeln!(t);
+    }
+    let _ = write!(t, "  {:>43}", "% of distance");
+    for v in &run.variants {
+        let _ = write!(t, "  {:>14.3}", v.report.summary.relative_horizontal_percent);
+    }
+    let _ = writeln!(t);
+    t
+}
