@@ -11,8 +11,8 @@ use nalgebra::Vector3;
 use toml::Spanned;
 
 use crate::config::pipeline::{
-    DriveSource, DriveSpec, EXPLICIT_DT_S, FilterErrors, FilterSpec, ImuSource, InitialState, NavigationSpec,
-    NoCorrelationPolicy, OutagePlan, SimulatedDrive, UnitNavSpec, UnitSpec,
+    DriveSource, DriveSpec, EXPLICIT_DT_S, FilterErrors, FilterSpec, ImuSource, InitialState,
+    NavigationSpec, NoCorrelationPolicy, OutagePlan, SimulatedDrive, UnitNavSpec, UnitSpec,
 };
 use crate::config::schema::{
     RawFilter, RawOutages, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
@@ -92,7 +92,11 @@ pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> U
         if m.get_ref().is_finite() && *m.get_ref() > 0.0 {
             spec.moving_speed_m_s = *m.get_ref();
         } else {
-            v.report(m.span(), "`moving_speed_m_s` must be a positive speed", None);
+            v.report(
+                m.span(),
+                "`moving_speed_m_s` must be a positive speed",
+                None,
+            );
         }
     }
     if let Some(i) = n.initial {
@@ -232,12 +236,19 @@ fn trajectory(v: &mut Validator, t: &Spanned<RawTrajectory>) -> Option<Simulated
     let mut rate = |r: &Spanned<f64>, key: &str| {
         let ok = r.get_ref().is_finite() && *r.get_ref() > 0.0;
         if !ok {
-            v.report(r.span(), format!("`{key}` must be a positive rate in Hz"), None);
+            v.report(
+                r.span(),
+                format!("`{key}` must be a positive rate in Hz"),
+                None,
+            );
         }
         ok
     };
     let rates_ok = rate(&t.imu_rate_hz, "imu_rate_hz") & rate(&t.gnss_rate_hz, "gnss_rate_hz");
-    let sd = t.gnss_sigma_m.as_ref().map_or([0.5, 0.5, 1.0], |s| *s.get_ref());
+    let sd = t
+        .gnss_sigma_m
+        .as_ref()
+        .map_or([0.5, 0.5, 1.0], |s| *s.get_ref());
     if !sd.iter().all(|x| x.is_finite() && *x >= 0.0) {
         let span = t.gnss_sigma_m.as_ref().map(Spanned::span).expect("given");
         v.report(span, "GNSS σ must be non-negative metres", None);
@@ -273,7 +284,10 @@ fn drives(
         if u.gnss.is_none() {
             v.report(
                 cx.unit_spans[&u.id].clone(),
-                format!("unit `{}` has a dynamic log but no `[unit.gnss]` to navigate with", u.id),
+                format!(
+                    "unit `{}` has a dynamic log but no `[unit.gnss]` to navigate with",
+                    u.id
+                ),
                 Some("add `[unit.gnss]` with the GNSS solution of the drive".into()),
             );
             continue;
@@ -392,7 +406,10 @@ fn filter(
             .filter_map(|d| cx.units.iter().find(|u| u.id == d.unit))
             .collect(),
     };
-    let at = f.models_from.as_ref().map_or(f.errors.span(), Spanned::span);
+    let at = f
+        .models_from
+        .as_ref()
+        .map_or(f.errors.span(), Spanned::span);
     let explicit = kind == "explicit";
     match (explicit, &f.gyro, &f.accel) {
         (true, Some(_), Some(_)) | (false, None, None) => {}
@@ -424,8 +441,14 @@ fn filter(
                 };
                 v.report(
                     at.clone(),
-                    format!("`errors = \"{kind}\"` reads unit `{}`'s models, but it has no {needs}", u.id),
-                    Some("set `models_from` to a unit with one, or use `errors = \"explicit\"`".into()),
+                    format!(
+                        "`errors = \"{kind}\"` reads unit `{}`'s models, but it has no {needs}",
+                        u.id
+                    ),
+                    Some(
+                        "set `models_from` to a unit with one, or use `errors = \"explicit\"`"
+                            .into(),
+                    ),
                 );
             }
         }
@@ -447,7 +470,11 @@ fn filter(
     let no_correlation = match &f.no_correlation {
         None => NoCorrelationPolicy::Constant,
         Some(p) if kind != "acf" => {
-            v.report(p.span(), "`no_correlation` applies to `errors = \"acf\"` only", None);
+            v.report(
+                p.span(),
+                "`no_correlation` applies to `errors = \"acf\"` only",
+                None,
+            );
             NoCorrelationPolicy::Constant
         }
         Some(p) => match p.get_ref().as_str() {
@@ -544,7 +571,11 @@ fn outages(
     let o = raw.into_inner();
     let convergence = match &o.convergence_s {
         Some(c) if !(c.get_ref().is_finite() && *c.get_ref() >= 0.0) => {
-            v.report(c.span(), "`convergence_s` must be non-negative seconds", None);
+            v.report(
+                c.span(),
+                "`convergence_s` must be non-negative seconds",
+                None,
+            );
             0.0
         }
         Some(c) => *c.get_ref(),
@@ -608,7 +639,11 @@ fn schedule(
     let nonneg = |x: &Spanned<f64>| x.get_ref().is_finite() && *x.get_ref() >= 0.0;
     let length = *s.length_s.get_ref();
     if !(length.is_finite() && length > 0.0) {
-        v.report(s.length_s.span(), "`length_s` must be positive seconds", None);
+        v.report(
+            s.length_s.span(),
+            "`length_s` must be positive seconds",
+            None,
+        );
         return None;
     }
     for x in [Some(&s.start_s), s.end_margin_s.as_ref(), s.gap_s.as_ref()]
@@ -740,7 +775,10 @@ gnss_rate_hz = 1
         );
         let e = errors(&text);
         assert_eq!(e.len(), 1, "{e:?}");
-        assert!(e[0].0.contains("ends at 640 s, after the end of the 600 s"), "{e:?}");
+        assert!(
+            e[0].0.contains("ends at 640 s, after the end of the 600 s"),
+            "{e:?}"
+        );
         assert_eq!(e[0].1, line_of(&text, "windows_s"));
         // Before the convergence period, and overlapping.
         let text = pipeline(
@@ -748,8 +786,14 @@ gnss_rate_hz = 1
         );
         let e = errors(&text);
         assert_eq!(e.len(), 2, "{e:?}");
-        assert!(e[0].0.contains("before the end of the 120 s convergence"), "{e:?}");
-        assert!(e[1].0.contains("before the previous one ends (360 s)"), "{e:?}");
+        assert!(
+            e[0].0.contains("before the end of the 120 s convergence"),
+            "{e:?}"
+        );
+        assert!(
+            e[1].0.contains("before the previous one ends (360 s)"),
+            "{e:?}"
+        );
     }
 
     #[test]
@@ -766,11 +810,17 @@ gnss_rate_hz = 1
         let text = pipeline("[filter.ext]\nerrors = \"selected\"");
         let e = errors(&text);
         assert_eq!(e.len(), 1, "{e:?}");
-        assert!(e[0].0.contains("needs the model selection of `[models]`"), "{e:?}");
+        assert!(
+            e[0].0.contains("needs the model selection of `[models]`"),
+            "{e:?}"
+        );
         assert_eq!(e[0].1, line_of(&text, "selected"));
         let text = pipeline("[filter.ds]\nerrors = \"explicit\"\ngyro = { wn = \"0.3 deg/√h\" }");
         let e = errors(&text);
-        assert!(e[0].0.contains("needs both a `gyro` and an `accel`"), "{e:?}");
+        assert!(
+            e[0].0.contains("needs both a `gyro` and an `accel`"),
+            "{e:?}"
+        );
     }
 
     #[test]
@@ -789,6 +839,9 @@ gnss_rate_hz = 1
     fn navigation_tables_without_a_filter_are_reported() {
         let e = errors(&pipeline(""));
         assert_eq!(e.len(), 1, "{e:?}");
-        assert!(e[0].0.contains("needs at least one `[filter.<name>]`"), "{e:?}");
+        assert!(
+            e[0].0.contains("needs at least one `[filter.<name>]`"),
+            "{e:?}"
+        );
     }
 }

@@ -8,16 +8,16 @@ use serde::Serialize;
 use crate::calibration::{FitMethod, Orientation};
 
 use crate::io::imu::ImuFileSpec;
+use crate::io::position::PositionFileSpec;
 use crate::nav::mechanization::NavState;
 use crate::nav::outage::{OutageSchedule, OutageWindow};
-use crate::sim::trajectory::TrajectorySpec;
-use crate::stochastic::process::Process;
-use crate::io::position::PositionFileSpec;
 use crate::sim::calibration::CalibrationRunSpec;
 use crate::sim::static_log::StaticSpec;
+use crate::sim::trajectory::TrajectorySpec;
 use crate::stochastic::acf::GmFitOptions;
 use crate::stochastic::allan::ClusterSizes;
 use crate::stochastic::model::ModelSet;
+use crate::stochastic::process::Process;
 use crate::stochastic::selection::SelectionOptions;
 use crate::stochastic::wavelet::LevelConvention;
 

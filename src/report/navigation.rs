@@ -287,7 +287,11 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
     }
     let _ = write!(t, "  {:>43}", "% of distance");
     for v in &run.variants {
-        let _ = write!(t, "  {:>14.3}", v.report.summary.relative_horizontal_percent);
+        let _ = write!(
+            t,
+            "  {:>14.3}",
+            v.report.summary.relative_horizontal_percent
+        );
     }
     let _ = writeln!(t);
     t

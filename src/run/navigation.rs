@@ -79,9 +79,16 @@ pub(super) fn run(
     Ok((artefacts, Some(drives)))
 }
 
-fn unit<'a>(p: &'a Pipeline, results: &'a [UnitResults], id: &str) -> (&'a UnitSpec, &'a UnitResults) {
+fn unit<'a>(
+    p: &'a Pipeline,
+    results: &'a [UnitResults],
+    id: &str,
+) -> (&'a UnitSpec, &'a UnitResults) {
     let spec = p.units.iter().find(|u| u.id == id).expect("validated unit");
-    let res = results.iter().find(|r| r.id == id).expect("every unit has results");
+    let res = results
+        .iter()
+        .find(|r| r.id == id)
+        .expect("every unit has results");
     (spec, res)
 }
 
@@ -107,7 +114,10 @@ fn drive(
                 None => Reference::from_fixes(&gnss, spec.nav.lever_arm_b_m),
             };
             let data = DriveData {
-                imu: res.dynamic_log.clone().ok_or_else(|| missing("dynamic IMU"))?,
+                imu: res
+                    .dynamic_log
+                    .clone()
+                    .ok_or_else(|| missing("dynamic IMU"))?,
                 gnss,
                 reference,
                 alignment: Alignment::SolutionToReference,
@@ -120,7 +130,10 @@ fn drive(
             let cfg = nav.simulated.as_ref().expect("validated trajectory");
             let (data, _) = simulated_drive(cfg, spec.nav.lever_arm_b_m, Some(log), None)
                 .map_err(|e| fail(&d.unit, e))?;
-            (data, format!("simulated with the recorded static noise of `{noise_unit}`"))
+            (
+                data,
+                format!("simulated with the recorded static noise of `{noise_unit}`"),
+            )
         }
         DriveSource::SimulatedModelNoise => {
             let Some(ImuSource::Simulated(models)) = &spec.static_log else {
@@ -161,10 +174,19 @@ fn drive(
     let mut files = Vec::new();
     for v in &run.variants {
         let vdir = dir.join(&v.model.name);
-        files.push((vdir.join("solution.csv"), report::solution_table(v).to_text().into_bytes()));
-        files.push((vdir.join("outages.csv"), report::outages_table(&v.report).to_text().into_bytes()));
+        files.push((
+            vdir.join("solution.csv"),
+            report::solution_table(v).to_text().into_bytes(),
+        ));
+        files.push((
+            vdir.join("outages.csv"),
+            report::outages_table(&v.report).to_text().into_bytes(),
+        ));
     }
-    files.push((dir.join("navigation.csv"), report::comparison_table(&run).to_text().into_bytes()));
+    files.push((
+        dir.join("navigation.csv"),
+        report::comparison_table(&run).to_text().into_bytes(),
+    ));
     let text = report::text(&d.unit, &source, &run);
     Ok((summary(d, source, run, text), files))
 }

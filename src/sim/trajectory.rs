@@ -1117,7 +1117,10 @@ mod tests {
         assert_eq!(cut.duration_s(), 400.0);
         assert_eq!(cut.segments.len(), 4);
         assert_eq!(cut.segments[3], Segment::Cruise { duration_s: 20.0 });
-        let (a, b) = (Trajectory::new(&full).unwrap(), Trajectory::new(&cut).unwrap());
+        let (a, b) = (
+            Trajectory::new(&full).unwrap(),
+            Trajectory::new(&cut).unwrap(),
+        );
         for t in [0.0, 70.0, 379.0] {
             assert_eq!(a.kinematics(t).speed, b.kinematics(t).speed);
         }

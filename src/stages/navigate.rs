@@ -10,7 +10,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::pipeline::{
-    EXPLICIT_DT_S, FilterErrors, FilterSpec, NoCorrelationPolicy, SimulatedDrive as DriveConfig, UnitNavSpec,
+    EXPLICIT_DT_S, FilterErrors, FilterSpec, NoCorrelationPolicy, SimulatedDrive as DriveConfig,
+    UnitNavSpec,
 };
 use crate::imu_log::{ImuLog, Sensor, Timebase};
 use crate::nav::earth::{Geodetic, earth_rate_ned, offset_to_geodetic};
@@ -92,7 +93,10 @@ pub struct VariantModel {
 /// # Errors
 /// A missing result (no ACF fit, no selection, a channel absent) or a layout the catalogue
 /// refuses.
-pub fn build_model(filter: &FilterSpec, src: &ModelSource<'_>) -> Result<VariantModel, NavigateError> {
+pub fn build_model(
+    filter: &FilterSpec,
+    src: &ModelSource<'_>,
+) -> Result<VariantModel, NavigateError> {
     let fail = |message: String| NavigateError::Model {
         variant: filter.name.clone(),
         message,
@@ -103,11 +107,7 @@ pub fn build_model(filter: &FilterSpec, src: &ModelSource<'_>) -> Result<Variant
         None => [None; 6],
     };
     let (models, dt, kind): ([Vec<Process>; 6], f64, &str) = match &filter.errors {
-        FilterErrors::Explicit(m) => (
-            (**m).clone(),
-            EXPLICIT_DT_S,
-            "explicit",
-        ),
+        FilterErrors::Explicit(m) => ((**m).clone(), EXPLICIT_DT_S, "explicit"),
         FilterErrors::Simulated => {
             let spec = src
                 .simulated
@@ -337,7 +337,10 @@ fn speeds(fixes: &[Fix]) -> Vec<f64> {
         .map(|i| match fixes[i].vel_ned_m_s {
             Some(v) => v[0].hypot(v[1]),
             None => {
-                let (a, b) = (&fixes[i.saturating_sub(1)], &fixes[(i + 1).min(fixes.len() - 1)]);
+                let (a, b) = (
+                    &fixes[i.saturating_sub(1)],
+                    &fixes[(i + 1).min(fixes.len() - 1)],
+                );
                 let d = crate::nav::earth::ned_offset(
                     &Geodetic::new(a.lat_rad, a.lon_rad, a.height_m),
                     &Geodetic::new(b.lat_rad, b.lon_rad, b.height_m),
@@ -369,7 +372,10 @@ fn start(
     if let Some(i) = &nav.initial {
         let first = at_or_after(i.time_s);
         if first >= increments.len() {
-            return Err(drive(format!("the initial time {} s is after the IMU log", i.time_s)));
+            return Err(drive(format!(
+                "the initial time {} s is after the IMU log",
+                i.time_s
+            )));
         }
         return Ok(Start {
             init: Initialisation {
@@ -436,12 +442,19 @@ fn start(
         let f = mean_rates(imu, Sensor::Accel, lo, hi);
         let roll = (-f.y).atan2(-f.z);
         let pitch = f.x.atan2(f.y.hypot(f.z));
-        (first_fix.time_s, first_fix, [roll, pitch], Vector3::zeros(), "levelled at rest")
+        (
+            first_fix.time_s,
+            first_fix,
+            [roll, pitch],
+            Vector3::zeros(),
+            "levelled at rest",
+        )
     } else {
         let f = &fixes[i_move];
-        let vel = f
-            .vel_ned_m_s
-            .map_or_else(|| Vector3::new(heading.cos(), heading.sin(), 0.0) * v[i_move], Vector3::from);
+        let vel = f.vel_ned_m_s.map_or_else(
+            || Vector3::new(heading.cos(), heading.sin(), 0.0) * v[i_move],
+            Vector3::from,
+        );
         (f.time_s, f, [0.0, 0.0], vel, "moving (roll and pitch 0)")
     };
     let first = at_or_after(t0);
@@ -487,7 +500,9 @@ fn start(
 /// Index of the first IMU sample at or after `t_s`.
 fn imu_index(imu: &ImuLog, t_s: f64) -> usize {
     match &imu.time {
-        Timebase::Uniform { t0_s, dt_s } => (((t_s - t0_s) / dt_s).ceil().max(0.0) as usize).min(imu.len()),
+        Timebase::Uniform { t0_s, dt_s } => {
+            (((t_s - t0_s) / dt_s).ceil().max(0.0) as usize).min(imu.len())
+        }
         Timebase::Stamped(t) => t.partition_point(|&x| x < t_s),
     }
 }

@@ -1,0 +1,147 @@
+//! Navigation end to end: the simulated study (`pipelines/nav-sim.toml`), the real data sets
+//! with a truth (NaveGo) and with an RTK reference (drive0708), and a diverging filter.
+
+use crate::support::{driftlab, repo, run_pipeline, shared_data, texts};
+
+/// The rows of a CSV artefact, split into cells (header first).
+fn csv(path: &std::path::Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+/// Column `name` of `rows` as numbers (rows 1..).
+fn col(rows: &[Vec<String>], name: &str) -> Vec<f64> {
+    let i = rows[0]
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {:?}", rows[0]));
+    rows[1..].iter().map(|r| r[i].parse().unwrap()).collect()
+}
+
+#[test]
+fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_outages() {
+    let (s, out) = run_pipeline("nav-sim.toml");
+    let dir = out.path().join("mems/navigation");
+    for (variant, states) in [("standard", 15), ("extended", 39)] {
+        let o = csv(&dir.join(variant).join("outages.csv"));
+        assert_eq!(o.len(), 4, "three outages + header");
+        assert_eq!(o[0].len(), 14);
+        assert_eq!(col(&o, "length_s"), vec![60.0, 60.0, 60.0]);
+        let v = s["navigation"][0]["variants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["name"] == variant)
+            .unwrap();
+        assert_eq!(v["states"], states);
+        let sol = csv(&dir.join(variant).join("solution.csv"));
+        // 21 navigation columns and one per sensor state.
+        assert_eq!(sol[0].len(), 21 + states - 9);
+    }
+    let table = csv(&dir.join("navigation.csv"));
+    assert_eq!(
+        table[0][4..],
+        ["extended_max_horizontal_m", "standard_max_horizontal_m"]
+    );
+    // Three outages, RMS, mean, max and % of distance.
+    assert_eq!(table.len(), 1 + 3 + 4);
+    let ext = col(&table[..4], "extended_max_horizontal_m");
+    let std = col(&table[..4], "standard_max_horizontal_m");
+    eprintln!("max horizontal error per outage: extended {ext:?} m, standard {std:?} m");
+    // The true model (with turn-on bias states) drifts less than one ACF GM per sensor, on
+    // every outage and in RMS.
+    for (e, s) in ext.iter().zip(&std) {
+        assert!(e.is_finite() && e < s, "extended {e} m vs standard {s} m");
+    }
+    let rms = |r: &Vec<String>| (r[4].parse::<f64>().unwrap(), r[5].parse::<f64>().unwrap());
+    assert_eq!(table[4][0], "rms");
+    let (e, s) = rms(&table[4]);
+    assert!(e < s, "RMS extended {e} m vs standard {s} m");
+    let text = std::fs::read_to_string(out.path().join("summary.txt")).unwrap();
+    assert!(text.contains("navigation: drive `mems`"), "{text}");
+    assert!(out.path().join("navigation.json").is_file());
+}
+
+#[test]
+fn navego_turn_on_bias_states_keep_both_imus_near_the_truth() {
+    if shared_data("navego_turn_on_bias_states_keep_both_imus_near_the_truth").is_none() {
+        return;
+    }
+    let (_, out) = run_pipeline("navego-synth-adis.toml");
+    let max_h = |unit: &str, variant: &str| {
+        let o = csv(&out
+            .path()
+            .join(unit)
+            .join("navigation")
+            .join(variant)
+            .join("outages.csv"));
+        assert_eq!(o.len(), 3, "{unit} {variant}: two outages");
+        let h = col(&o, "max_horizontal_m");
+        eprintln!(
+            "navego {unit} {variant}: max horizontal {h:?} m, max 3D {:?} m",
+            col(&o, "max_3d_m")
+        );
+        h
+    };
+    for unit in ["adis16405", "adis16488"] {
+        let ext = max_h(unit, "extended");
+        let std = max_h(unit, "standard");
+        for (e, s) in ext.iter().zip(&std) {
+            // 30 s unaided after estimating biases of up to 3 deg/s and 50 mg: a residual
+            // accelerometer error of 10 mg alone gives ½ · 0.098 m/s² · (30 s)² = 44 m; 100 m
+            // leaves room for tilt and heading errors and catches a filter that lost the
+            // vehicle.
+            assert!(e.is_finite() && *e < 100.0, "{unit} extended: {e} m");
+            // Without turn-on bias states the static biases stay in the solution.
+            assert!(
+                s.is_finite() && s > e,
+                "{unit}: standard {s} m vs extended {e} m"
+            );
+        }
+    }
+}
+
+#[test]
+fn drive0708_publisher_outages_against_the_rtk_reference() {
+    if shared_data("drive0708_publisher_outages_against_the_rtk_reference").is_none() {
+        return;
+    }
+    let (s, out) = run_pipeline("drive0708.toml");
+    let windows = s["navigation"][0]["windows"].as_array().unwrap();
+    // 15 s outages every 45 s from 40 s after the start, ending by 30 s before the end of
+    // the ≈ 548 s drive: starts at 40, 85, …, 490 s → 11 outages.
+    assert_eq!(windows.len(), 11);
+    for variant in ["standard", "extended"] {
+        let o = csv(&out
+            .path()
+            .join("car/navigation")
+            .join(variant)
+            .join("outages.csv"));
+        assert_eq!(o.len(), 12, "{variant}");
+        let h = col(&o, "max_horizontal_m");
+        eprintln!("drive0708 {variant}: max horizontal per outage {h:?} m");
+        assert!(h.iter().all(|x| x.is_finite() && *x > 0.0), "{h:?}");
+    }
+}
+
+#[test]
+fn a_diverging_filter_names_the_epoch_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = std::fs::read_to_string(repo().join("pipelines/nav-sim.toml")).unwrap();
+    // An absurd start: 1e300 m/s north.
+    let bad = sim.replace(
+        "lever_arm_m = [0.4, -0.2, -1.1]   # GNSS antenna in body FRD [m]",
+        "lever_arm_m = [0.4, -0.2, -1.1]\ninitial = { time_s = 0.0, position = [30.528, 114.356, 22.0], velocity_ned_m_s = [1e300, 0.0, 0.0], rpy_deg = [0.0, 0.0, 30.0] }",
+    );
+    assert_ne!(bad, sim);
+    std::fs::write(dir.path().join("p.toml"), bad).unwrap();
+    let o = driftlab(dir.path(), &["run", "p.toml", "-o", "out"]);
+    let (stdout, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(5), "{stdout}{err}");
+    assert!(err.contains("diverged at IMU epoch"), "{err}");
+    assert!(!dir.path().join("out/mems/navigation").exists());
+    assert!(!dir.path().join("out/summary.json").exists());
+}
