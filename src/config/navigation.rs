@@ -197,15 +197,7 @@ pub(crate) fn navigation_spec(
 fn trajectory(v: &mut Validator, t: &Spanned<RawTrajectory>) -> Option<SimulatedDrive> {
     let t = t.get_ref();
     let profile = t.profile.get_ref();
-    if !PROFILES.contains(&profile.as_str()) {
-        let help = suggest(profile, &PROFILES)
-            .map(|s| format!("did you mean `{s}`? "))
-            .unwrap_or_default();
-        v.report(
-            t.profile.span(),
-            format!("unknown trajectory profile `{profile}`"),
-            Some(format!("{help}profiles: {}", PROFILES.join(", "))),
-        );
+    if !one_of(v, &t.profile, &PROFILES, "trajectory profile") {
         return None;
     }
     let [lat, lon, h] = t.start.as_ref().map_or(DEFAULT_START, |s| *s.get_ref());
@@ -360,14 +352,32 @@ fn drives(
 
 fn unknown_unit(v: &mut Validator, name: &Spanned<String>, cx: &Context<'_>) {
     let ids: Vec<&str> = cx.units.iter().map(|u| u.id.as_str()).collect();
-    let help = suggest(name.get_ref(), &ids)
-        .map(|s| format!("did you mean `{s}`? "))
-        .unwrap_or_default();
     v.report(
         name.span(),
         format!("no unit `{}`", name.get_ref()),
-        Some(format!("{help}units: {}", ids.join(", "))),
+        Some(choices_help(name.get_ref(), &ids)),
     );
+}
+
+/// "did you mean `x`? allowed: a, b, c" for a value not among `allowed`.
+fn choices_help(value: &str, allowed: &[&str]) -> String {
+    let near = suggest(value, allowed)
+        .map(|s| format!("did you mean `{s}`? "))
+        .unwrap_or_default();
+    format!("{near}allowed: {}", allowed.join(", "))
+}
+
+/// Whether `value` is one of `allowed`; reports an unknown `what` otherwise.
+fn one_of(v: &mut Validator, value: &Spanned<String>, allowed: &[&str], what: &str) -> bool {
+    let ok = allowed.contains(&value.get_ref().as_str());
+    if !ok {
+        v.report(
+            value.span(),
+            format!("unknown {what} `{}`", value.get_ref()),
+            Some(choices_help(value.get_ref(), allowed)),
+        );
+    }
+    ok
 }
 
 /// One `[filter.<name>]`.
@@ -381,15 +391,7 @@ fn filter(
     let span = raw.span();
     let f = raw.into_inner();
     let kind = f.errors.get_ref().as_str();
-    if !ERRORS.contains(&kind) {
-        let help = suggest(kind, &ERRORS)
-            .map(|s| format!("did you mean `{s}`? "))
-            .unwrap_or_default();
-        v.report(
-            f.errors.span(),
-            format!("unknown filter errors `{kind}`"),
-            Some(format!("{help}allowed: {}", ERRORS.join(", "))),
-        );
+    if !one_of(v, &f.errors, &ERRORS, "filter errors") {
         return None;
     }
     // The units whose results this variant reads.
@@ -597,12 +599,12 @@ fn outages(
                     Some(format!(
                         "this outage starts at {a} s, before the end of the {convergence} s convergence period"
                     ))
-                } else if let Some(d) = duration.filter(|d| b > *d) {
-                    Some(format!(
-                        "this outage ends at {b} s, after the end of the {d} s simulated drive"
-                    ))
                 } else {
-                    None
+                    duration.filter(|d| b > *d).map(|d| {
+                        format!(
+                            "this outage ends at {b} s, after the end of the {d} s simulated drive"
+                        )
+                    })
                 };
                 match problem {
                     Some(message) => v.report(item.span(), message, None),

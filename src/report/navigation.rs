@@ -11,6 +11,13 @@ use crate::nav::error_model::StateKind;
 use crate::nav::outage::{OutageReport, Stats};
 use crate::stages::navigate::{DriveRun, VariantRun};
 
+/// Picks one statistic over the outages.
+type StatPick = fn(&Stats) -> f64;
+
+/// The statistics of the per-outage maxima the comparison reports, with their names.
+const SUMMARY_STATS: [(&str, StatPick); 3] =
+    [("rms", |s| s.rms), ("mean", |s| s.mean), ("max", |s| s.max)];
+
 /// The SI unit of a sensor state's value.
 fn state_unit(kind: StateKind, sensor_unit: &str) -> String {
     match kind {
@@ -148,28 +155,17 @@ pub fn comparison_table(run: &DriveRun) -> CsvTable {
     let mut t = CsvTable::from_columns(header);
     let t0 = run.start.time_s;
     for (i, w) in run.windows.iter().enumerate() {
-        let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
-        let distance = run
-            .variants
-            .first()
-            .and_then(metric)
-            .map_or(f64::NAN, |o| o.distance_m);
+        let (distance, maxima) = outage_maxima(run, i);
         let mut row = vec![
             (i + 1).to_string(),
             num(w.start_s - t0),
             num(w.length_s()),
             num(distance),
         ];
-        row.extend(
-            run.variants
-                .iter()
-                .map(|v| opt(metric(v).map(|o| o.max_horizontal_m))),
-        );
+        row.extend(maxima.into_iter().map(opt));
         t.push(row);
     }
-    let stats: [(&str, fn(&Stats) -> f64); 3] =
-        [("rms", |s| s.rms), ("mean", |s| s.mean), ("max", |s| s.max)];
-    for (name, get) in stats {
+    for (name, get) in SUMMARY_STATS {
         let mut row = vec![name.to_owned(), String::new(), String::new(), String::new()];
         row.extend(
             run.variants
@@ -193,6 +189,23 @@ pub fn comparison_table(run: &DriveRun) -> CsvTable {
     );
     t.push(row);
     t
+}
+
+/// Outage `i`'s distance travelled [m] and each variant's maximum horizontal error [m]
+/// (`None` where the outage could not be evaluated).
+fn outage_maxima(run: &DriveRun, i: usize) -> (f64, Vec<Option<f64>>) {
+    let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
+    let distance = run
+        .variants
+        .iter()
+        .find_map(metric)
+        .map_or(f64::NAN, |o| o.distance_m);
+    let maxima = run
+        .variants
+        .iter()
+        .map(|v| metric(v).map(|o| o.max_horizontal_m))
+        .collect();
+    (distance, maxima)
 }
 
 /// The text block of one drive: start, variants (states, origin, notes, run time) and the
@@ -248,12 +261,7 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
     }
     let _ = writeln!(t, "   (max horizontal error)");
     for (i, w) in run.windows.iter().enumerate() {
-        let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
-        let d = run
-            .variants
-            .first()
-            .and_then(metric)
-            .map_or(f64::NAN, |o| o.distance_m);
+        let (d, maxima) = outage_maxima(run, i);
         let _ = write!(
             t,
             "  {:>6}  {:>9.1}  {:>10.1}  {:>12.1}",
@@ -262,10 +270,10 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
             w.length_s(),
             d
         );
-        for v in &run.variants {
-            match metric(v) {
-                Some(o) => {
-                    let _ = write!(t, "  {:>14.2}", o.max_horizontal_m);
+        for m in maxima {
+            match m {
+                Some(x) => {
+                    let _ = write!(t, "  {x:>14.2}");
                 }
                 None => {
                     let _ = write!(t, "  {:>14}", "—");
@@ -274,11 +282,7 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
         }
         let _ = writeln!(t);
     }
-    for (name, get) in [
-        ("RMS", (|s: &Stats| s.rms) as fn(&Stats) -> f64),
-        ("mean", |s| s.mean),
-        ("max", |s| s.max),
-    ] {
+    for (name, get) in SUMMARY_STATS {
         let _ = write!(t, "  {:>43}", format!("{name} [m]"));
         for v in &run.variants {
             let _ = write!(t, "  {:>14.2}", get(&v.report.summary.max_horizontal));

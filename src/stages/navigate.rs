@@ -126,9 +126,20 @@ pub fn build_model(
                 .selection
                 .ok_or_else(|| fail(format!("unit `{}` has no model selection", src.unit)))?;
             let models = channel_models(|id| {
-                s.sensor_fit(id)
-                    .map(|f| f.processes.clone())
-                    .ok_or_else(|| fail(format!("no selected fit for {id} of `{}`", src.unit)))
+                let fit = s
+                    .sensor_fit(id)
+                    .ok_or_else(|| fail(format!("no selected fit for {id} of `{}`", src.unit)))?;
+                // A component the GMWM drove to zero adds nothing the filter could estimate.
+                let (kept, zero): (Vec<Process>, Vec<Process>) =
+                    fit.processes.iter().partition(|p| !vanishes(p));
+                if !zero.is_empty() {
+                    notes.push(format!(
+                        "{id}: {} component(s) of the selected {} fitted to zero left out",
+                        zero.len(),
+                        fit.model
+                    ));
+                }
+                Ok(kept)
             })?;
             (models, s.dt_s, "selected")
         }
@@ -173,6 +184,16 @@ pub fn build_model(
         origin,
         notes,
     })
+}
+
+/// Whether a fitted process is identically zero (its variance or slope estimated as 0).
+fn vanishes(p: &Process) -> bool {
+    match *p {
+        Process::WhiteNoise { sigma2 } | Process::Ar1 { sigma2, .. } => sigma2 == 0.0,
+        Process::Quantization { q2 } => q2 == 0.0,
+        Process::RandomWalk { gamma2 } => gamma2 == 0.0,
+        Process::Drift { omega } => omega == 0.0,
+    }
 }
 
 /// The six channel models in [`CHANNELS`] order.
