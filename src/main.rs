@@ -61,7 +61,8 @@ fn main() -> ExitCode {
                         | RunError::Calibration { .. }
                         | RunError::Selection { .. }
                         | RunError::Evaluation { .. }
-                        | RunError::Joint(_) => 5,
+                        | RunError::Joint(_)
+                        | RunError::Navigation { .. } => 5,
                         RunError::Output { .. } => 4,
                     };
                     eprintln!("{:?}", miette::Report::new(e));

@@ -7,6 +7,7 @@ mod calibration;
 mod defaults;
 pub mod error;
 mod models;
+mod navigation;
 pub mod overrides;
 pub mod pipeline;
 mod schema;

@@ -4,5 +4,6 @@ pub mod calibration;
 pub mod characterisation;
 pub mod comparison;
 pub mod evaluation;
+pub mod navigation;
 pub mod selection;
 pub mod units;

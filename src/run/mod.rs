@@ -2,6 +2,7 @@
 //! characterisation, model selection), then the stages across units, then one summary written
 //! atomically as JSON and text into the output folder.
 
+mod navigation;
 mod text;
 mod unit;
 
@@ -20,9 +21,11 @@ use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
 use crate::stages::characterise::{self, StageError};
 use crate::stages::evaluate::{self as evaluate_stage, EvaluateError};
 use crate::stages::ingest::{self, ChannelStats};
+use crate::stages::navigate::{self as navigate_stage, NavigateError};
 use crate::stages::select::{self as select_stage, JointError, SelectError};
 use crate::stages::select::{ModelSelection, Replicate, select_joint};
 use crate::stochastic::selection::AxisInput;
+pub use navigation::{DriveSummary, VariantSummary};
 use unit::{Artefact, UnitOutcome, UnitResults, run_unit};
 
 /// Why a run stopped.
@@ -57,6 +60,13 @@ pub enum RunError {
         unit: String,
         #[source]
         source: CalibrateError,
+    },
+    /// A drive could not be navigated (a divergence names the IMU epoch).
+    #[error("drive `{drive}`: {source}")]
+    Navigation {
+        drive: String,
+        #[source]
+        source: NavigateError,
     },
     /// An output could not be written.
     #[error("cannot write `{path}`: {source}")]
@@ -115,15 +125,31 @@ pub struct RunSummary {
     pub calibrate_stage_version: u32,
     pub select_stage_version: u32,
     pub evaluate_stage_version: u32,
+    pub navigate_stage_version: u32,
     pub units: Vec<UnitSummary>,
+    /// Every drive with every filter variant, when the pipeline navigates.
+    pub navigation: Option<Vec<DriveSummary>>,
     /// Human-readable rendering (also written as `summary.txt`).
     #[serde(skip)]
     pub text: String,
 }
 
-/// The stages that read several units' results: the joint fit of `[models] joint` and the
-/// comparison of the units' selections (artefacts under `across-units/`), with their text.
-fn across_units(
+/// What the stages across units produced: files to write, the comparison's text and the
+/// navigation of every drive (when the pipeline navigates).
+type AcrossUnits = (Vec<Artefact>, String, Option<Vec<DriveSummary>>);
+
+/// The stages that read several units' results: the comparison of the units' models, then
+/// navigation (which may take its models from other units).
+fn across_units(results: &[UnitResults], p: &Pipeline) -> Result<AcrossUnits, RunError> {
+    let (mut artefacts, text) = compare_units(results, p)?;
+    let (navigation_artefacts, navigation) = navigation::run(results, p)?;
+    artefacts.extend(navigation_artefacts);
+    Ok((artefacts, text, navigation))
+}
+
+/// The joint fit of `[models] joint` and the comparison of the units' selections (artefacts
+/// under `across-units/`), with their text.
+fn compare_units(
     results: &[UnitResults],
     p: &Pipeline,
 ) -> Result<(Vec<Artefact>, String), RunError> {
@@ -203,7 +229,7 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         artefacts.extend(o.artefacts);
         results.push(o.results);
     }
-    let (across, across_text) = across_units(&results, p)?;
+    let (across, across_text, navigation) = across_units(&results, p)?;
     artefacts.extend(across);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
@@ -218,7 +244,9 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         calibrate_stage_version: calibrate_stage::VERSION,
         select_stage_version: select_stage::VERSION,
         evaluate_stage_version: evaluate_stage::VERSION,
+        navigate_stage_version: navigate_stage::VERSION,
         units,
+        navigation,
         text: String::new(),
     };
     summary.text = text::render(&summary, p, &across_text);

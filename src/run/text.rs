@@ -85,6 +85,9 @@ pub(super) fn render(s: &RunSummary, p: &Pipeline, across_units: &str) -> String
         }
     }
     t.push_str(across_units);
+    for d in s.navigation.iter().flatten() {
+        t.push_str(&d.text);
+    }
     let _ = writeln!(t, "\nwritten: {}", p.output.join("summary.json").display());
     t
 }

@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 use super::{ImuSourceSummary, RunError, UnitSummary};
 use crate::config::Pipeline;
 use crate::config::pipeline::{CalibrationSource, ImuSource, ModelsSpec, UnitSpec};
-use crate::imu_log::Sensor;
+use crate::imu_log::{ImuLog, Sensor};
 use crate::io::position::read_positions;
 use crate::io::wv_table::read_wv;
+use crate::position_log::PositionLog;
 use crate::report::{calibration, characterisation, evaluation, selection};
 use crate::stages::calibrate::{self as calibrate_stage, calibrate};
-use crate::stages::characterise::{characterise, kalibr_yaml};
+use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
 use crate::stages::evaluate::evaluate_given;
 use crate::stages::ingest::{channel_stats, load_imu};
 use crate::stages::select::{ModelSelection, axis_inputs, select};
@@ -31,10 +32,18 @@ pub(super) struct UnitOutcome {
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
+    /// The characterisation of the static log, if the unit has one.
+    pub characterisation: Option<Vec<ChannelResult>>,
     /// The wavelet variance per axis the GMWM used and the sampling interval [s], if any.
     pub gmwm_input: Option<(Vec<AxisInput>, f64)>,
     /// The model selection on the static log, if the pipeline has `[models]`.
     pub selection: Option<ModelSelection>,
+    /// The (calibrated) static and dynamic logs, kept when the pipeline navigates.
+    pub static_log: Option<ImuLog>,
+    pub dynamic_log: Option<ImuLog>,
+    /// The GNSS and reference logs, kept when the pipeline navigates.
+    pub gnss: Option<PositionLog>,
+    pub reference: Option<PositionLog>,
 }
 
 /// Run one unit's stages.
@@ -63,6 +72,8 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
     };
     let mut calibrated = Vec::new();
     let mut characterised = None;
+    let keep = p.navigation.is_some();
+    let (mut static_log, mut dynamic_log) = (None, None);
     for (role, source) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
         let Some(source) = source else { continue };
         tracing::info!(unit = %u.id, role, "ingesting");
@@ -130,6 +141,13 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
             channels,
             characterisation_text,
         });
+        if keep {
+            if role == "static" {
+                static_log = Some(log);
+            } else {
+                dynamic_log = Some(log);
+            }
+        }
     }
     // The GMWM's input: the characterised static log, or a given wavelet-variance table.
     let gmwm_input = match (&characterised, &u.wv) {
@@ -164,12 +182,20 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
         _ => (None, None),
     };
     let mut positions = Vec::new();
-    for (role, source) in [("gnss", &u.gnss), ("reference", &u.reference)] {
+    let mut logs = [None, None];
+    for ((role, source), kept) in [("gnss", &u.gnss), ("reference", &u.reference)]
+        .into_iter()
+        .zip(&mut logs)
+    {
         if let Some(spec) = source {
-            let (_, report) = read_positions(spec)?;
+            let (log, report) = read_positions(spec)?;
             positions.push((role.to_owned(), report));
+            if keep {
+                *kept = Some(log);
+            }
         }
     }
+    let [gnss, reference] = logs;
     Ok(UnitOutcome {
         summary: UnitSummary {
             id: u.id.clone(),
@@ -182,8 +208,13 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
         artefacts,
         results: UnitResults {
             id: u.id.clone(),
+            characterisation: characterised,
             gmwm_input,
             selection: selected,
+            static_log,
+            dynamic_log,
+            gnss,
+            reference,
         },
     })
 }

@@ -5,4 +5,5 @@ pub mod calibrate;
 pub mod characterise;
 pub mod evaluate;
 pub mod ingest;
+pub mod navigate;
 pub mod select;
