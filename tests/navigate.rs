@@ -37,6 +37,27 @@ fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_ou
             .find(|v| v["name"] == variant)
             .unwrap();
         assert_eq!(v["states"], states);
+        let nees_in_band = v["consistency_outages"]["share_nees_in_band"]
+            .as_f64()
+            .unwrap();
+        eprintln!(
+            "{variant}: position NEES inside its 95 % band on {nees_in_band} of the outage epochs"
+        );
+        if variant == "extended" {
+            // Given the true model the filter's covariance is honest during the outages.
+            assert!(nees_in_band > 0.9, "{nees_in_band}");
+        } else {
+            // The policy for an ACF without correlation is applied and said (the simulated
+            // gyros' GM terms are too weak against their white noise for the ACF).
+            let notes = v["notes"].as_array().unwrap();
+            assert!(
+                notes.iter().any(|n| n
+                    .as_str()
+                    .unwrap()
+                    .contains("random-constant bias of the sample σ")),
+                "{notes:?}"
+            );
+        }
         let sol = csv(&dir.join(variant).join("solution.csv"));
         // 21 navigation columns and one per sensor state.
         assert_eq!(sol[0].len(), 21 + states - 9);
