@@ -140,6 +140,7 @@ fn drive0708() {
         errors: FilterErrors::Explicit(Box::new(std::array::from_fn(|c| model(c < 3, dt)))),
         models_from: None,
         turn_on_bias_sd: Some([0.05f64.to_radians(), 0.03 * 9.80665]),
+        scale_factor: [None, None],
     };
     let source = ModelSource {
         unit: "car",

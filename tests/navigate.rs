@@ -58,6 +58,20 @@ fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_ou
                 "{notes:?}"
             );
         }
+        // The drift curve starts at the outage start and grows to the outages' maximum: its
+        // last max equals the largest per-outage end error, at most the largest maximum.
+        let drift = csv(&dir.join(variant).join("drift.csv"));
+        let t = col(&drift, "time_since_outage_start_s");
+        assert!(t[0] <= 1.0 && (t[t.len() - 1] - 60.0).abs() <= 1.0, "{t:?}");
+        let max_curve = col(&drift, "max_horizontal_m")
+            .into_iter()
+            .fold(0.0, f64::max);
+        let max_outage = col(&o, "max_horizontal_m").into_iter().fold(0.0, f64::max);
+        assert!(
+            max_curve <= max_outage * (1.0 + 1e-9),
+            "{max_curve} vs {max_outage}"
+        );
+        assert!(max_curve >= 0.5 * max_outage, "{max_curve} vs {max_outage}");
         let sol = csv(&dir.join(variant).join("solution.csv"));
         // 21 navigation columns and one per sensor state.
         assert_eq!(sol[0].len(), 21 + states - 9);
@@ -165,4 +179,43 @@ fn a_diverging_filter_names_the_epoch_and_writes_nothing() {
     assert!(err.contains("diverged at IMU epoch"), "{err}");
     assert!(!dir.path().join("out/mems/navigation").exists());
     assert!(!dir.path().join("out/summary.json").exists());
+}
+
+#[test]
+fn scale_factor_states_are_added_from_the_pipeline() {
+    // nav-sim's extended filter (39 states) with gyro and accel scale factors: 6 more states,
+    // each in the solution with its σ in ppm.
+    let out = tempfile::tempdir().unwrap();
+    let o = driftlab(
+        repo(),
+        &[
+            "run",
+            "pipelines/nav-sim.toml",
+            "-o",
+            out.path().to_str().unwrap(),
+            "--set",
+            "filter.extended.scale_factor={ gyro_ppm = 1000, accel_ppm = 500 }",
+        ],
+    );
+    let (stdout, err) = texts(&o);
+    assert!(o.status.success(), "{stdout}{err}");
+    assert!(stdout.contains("filter `extended`: 45 states"), "{stdout}");
+    let sol = csv(&out.path().join("mems/navigation/extended/solution.csv"));
+    assert_eq!(sol[0].len(), 21 + 45 - 9);
+    // A non-positive σ is refused where it is written.
+    let o = driftlab(
+        repo(),
+        &[
+            "check",
+            "pipelines/nav-sim.toml",
+            "--set",
+            "filter.extended.scale_factor={ gyro_ppm = -1 }",
+        ],
+    );
+    let (_, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("a scale-factor σ [ppm] must be a positive number"),
+        "{err}"
+    );
 }

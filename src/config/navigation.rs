@@ -15,13 +15,14 @@ use crate::config::pipeline::{
     NavigationSpec, NoCorrelationPolicy, OutagePlan, SimulatedDrive, UnitNavSpec, UnitSpec,
 };
 use crate::config::schema::{
-    RawFilter, RawOutages, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
+    RawFilter, RawOutages, RawScaleFactor, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
 };
 use crate::config::simulate::axis_model;
 use crate::config::units::{Dimension, parse_quantity_as, suggest};
 use crate::config::validate::Validator;
 use crate::imu_log::Sensor;
 use crate::nav::earth::Geodetic;
+use crate::nav::error_model::ScaleFactorOptions;
 use crate::nav::mechanization::NavState;
 use crate::nav::outage::{OutageSchedule, OutageWindow, Spacing};
 use crate::sim::trajectory::TrajectorySpec;
@@ -494,6 +495,10 @@ fn filter(
         },
     };
     let turn_on_bias_sd = f.turn_on_bias.as_ref().and_then(|t| turn_on_bias(v, t));
+    let scale_factor = f
+        .scale_factor
+        .as_ref()
+        .map_or([None, None], |s| scale_factor(v, s));
     let errors = match kind {
         "acf" => FilterErrors::Acf(no_correlation),
         "selected" => FilterErrors::Selected,
@@ -505,6 +510,34 @@ fn filter(
         errors,
         models_from: f.models_from.map(Spanned::into_inner),
         turn_on_bias_sd,
+        scale_factor,
+    })
+}
+
+/// `scale_factor = { gyro_ppm, accel_ppm, tau_s }` → the options per sensor (gyro, accel).
+fn scale_factor(v: &mut Validator, s: &Spanned<RawScaleFactor>) -> [Option<ScaleFactorOptions>; 2] {
+    let r = s.get_ref();
+    let positive = |v: &mut Validator, x: &Spanned<f64>, what: &str| {
+        let ok = x.get_ref().is_finite() && *x.get_ref() > 0.0;
+        if !ok {
+            v.report(x.span(), format!("{what} must be a positive number"), None);
+        }
+        ok.then_some(*x.get_ref())
+    };
+    let corr_time_s = r.tau_s.as_ref().and_then(|t| positive(v, t, "`tau_s` [s]"));
+    if r.gyro_ppm.is_none() && r.accel_ppm.is_none() {
+        v.report(
+            s.span(),
+            "`scale_factor` names no sensor",
+            Some("e.g. `scale_factor = { gyro_ppm = 1000, accel_ppm = 1000 }`".into()),
+        );
+    }
+    [&r.gyro_ppm, &r.accel_ppm].map(|ppm| {
+        let ppm = positive(v, ppm.as_ref()?, "a scale-factor σ [ppm]")?;
+        Some(ScaleFactorOptions {
+            sd: ppm * 1e-6,
+            corr_time_s,
+        })
     })
 }
 

@@ -10,6 +10,7 @@ use crate::imu_log::ChannelId;
 use crate::io::imu::ImuFileSpec;
 use crate::io::position::PositionFileSpec;
 use crate::io::wv_table::WvFileSpec;
+use crate::nav::error_model::ScaleFactorOptions;
 use crate::nav::mechanization::NavState;
 use crate::nav::outage::{OutageSchedule, OutageWindow};
 use crate::sim::calibration::CalibrationRunSpec;
@@ -300,6 +301,8 @@ pub struct FilterSpec {
     pub models_from: Option<String>,
     /// Turn-on bias σ (gyro [rad/s], accel [m/s²]), one random constant per channel.
     pub turn_on_bias_sd: Option<[f64; 2]>,
+    /// Scale-factor states of the gyros and of the accelerometers.
+    pub scale_factor: [Option<ScaleFactorOptions>; 2],
 }
 
 /// How outages are placed.

@@ -95,11 +95,23 @@ pub(crate) struct RawFilter {
     pub models_from: Option<Spanned<String>>,
     /// Random-constant turn-on bias σ per sensor type.
     pub turn_on_bias: Option<Spanned<RawTurnOnBias>>,
+    /// Scale-factor states per sensor type.
+    pub scale_factor: Option<Spanned<RawScaleFactor>>,
     /// `"constant"` (default) or `"tentative"`: what an ACF fit without correlation gives.
     pub no_correlation: Option<Spanned<String>>,
     /// Explicit models (`errors = "explicit"`), the keys of a simulated axis without `bias`.
     pub gyro: Option<Spanned<RawAxisModel>>,
     pub accel: Option<Spanned<RawAxisModel>>,
+}
+
+/// `scale_factor = { gyro_ppm = 1000, accel_ppm = 1000, tau_s = 3600 }`: one state per axis of
+/// each sensor given, σ in ppm, a Gauss–Markov of correlation time `tau_s` or else constant.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScaleFactor {
+    pub gyro_ppm: Option<Spanned<f64>>,
+    pub accel_ppm: Option<Spanned<f64>>,
+    pub tau_s: Option<Spanned<f64>>,
 }
 
 /// `turn_on_bias = { gyro = "0.05 deg/s", accel = "20 mg" }`.

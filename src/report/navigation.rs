@@ -141,6 +141,31 @@ pub fn outages_table(r: &OutageReport) -> CsvTable {
     t
 }
 
+/// The drift curve: horizontal error [m] against time since the outage start [s], over the
+/// outages still running at that time (their count, mean, RMS, median and maximum).
+pub fn drift_table(r: &OutageReport) -> CsvTable {
+    let c = &r.curve;
+    let mut t = CsvTable::new(&[
+        "time_since_outage_start_s",
+        "outages",
+        "mean_horizontal_m",
+        "rms_horizontal_m",
+        "median_horizontal_m",
+        "max_horizontal_m",
+    ]);
+    for k in 0..c.time_s.len() {
+        t.push(vec![
+            num(c.time_s[k]),
+            c.count[k].to_string(),
+            num(c.mean_m[k]),
+            num(c.rms_m[k]),
+            num(c.median_m[k]),
+            num(c.max_m[k]),
+        ]);
+    }
+    t
+}
+
 /// The variants side by side (the paper's Table 6): one row per outage with its start [s
 /// after the first filter epoch], length and distance, and each variant's maximum horizontal
 /// error [m]; then rows `rms`, `mean`, `max` of those maxima and `percent_of_distance`

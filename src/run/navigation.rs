@@ -1,6 +1,6 @@
 //! Navigation across units: every drive of the pipeline (a unit's recorded dynamic log, or
 //! the simulated `[trajectory]`) with every filter variant, whose models may come from
-//! another unit's results. Writes per (drive, variant) `solution.csv` and `outages.csv`, per
+//! another unit's results. Writes per (drive, variant) `solution.csv`, `outages.csv` and `drift.csv`, per
 //! drive the variant comparison `navigation.csv`, and `navigation.json` for all drives.
 
 use serde::Serialize;
@@ -181,6 +181,10 @@ fn drive(
         files.push((
             vdir.join("outages.csv"),
             report::outages_table(&v.report).to_text().into_bytes(),
+        ));
+        files.push((
+            vdir.join("drift.csv"),
+            report::drift_table(&v.report).to_text().into_bytes(),
         ));
     }
     files.push((

@@ -171,7 +171,8 @@ pub fn build_model(
     };
     let options = LayoutOptions {
         turn_on_bias_sd: turn_on,
-        ..LayoutOptions::default()
+        gyro_scale: filter.scale_factor[0],
+        accel_scale: filter.scale_factor[1],
     };
     let model = ErrorModel::new(&models, dt, &options).map_err(|e| fail(e.to_string()))?;
     let origin = match &filter.errors {
