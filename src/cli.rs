@@ -11,7 +11,7 @@ Exit codes:
   1  the pipeline file has mistakes (each is shown with its file, line and column)
   2  command-line usage error, or the pipeline file cannot be read
   3  an input data file is missing, unreadable or fails a check (file, line and column shown)
-  4  an output file could not be written
+  4  an output file could not be written, or the report could not be rendered
   5  an analysis could not run on the data (the channel and the reason are shown)";
 
 /// driftlab: inertial sensor error models and INS/GNSS outage performance from one TOML

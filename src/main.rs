@@ -54,7 +54,9 @@ fn main() -> ExitCode {
                         RunError::Analysis(_)
                         | RunError::Calibration { .. }
                         | RunError::Selection { .. } => 5,
-                        RunError::Output { .. } => 4,
+                        RunError::Output { .. }
+                        | RunError::ReportBuild(_)
+                        | RunError::ReportRender(_) => 4,
                     };
                     eprintln!("{:?}", miette::Report::new(e));
                     ExitCode::from(code)

@@ -4,5 +4,6 @@ mod calibrate;
 mod characterise;
 mod cli;
 mod data;
+mod report;
 mod select;
 mod support;

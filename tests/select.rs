@@ -7,6 +7,8 @@ use crate::support::{driftlab, repo, texts};
 fn demo_with(models: &str) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let demo = std::fs::read_to_string(repo().join("pipelines/demo.toml")).unwrap();
+    // The demo without its own `[models]` and the tables after it.
+    let demo = demo.split("\n[models]").next().unwrap();
     std::fs::write(dir.path().join("p.toml"), format!("{demo}\n{models}\n")).unwrap();
     dir
 }

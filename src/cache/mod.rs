@@ -38,7 +38,7 @@ pub mod file_hash;
 pub mod key;
 pub mod lock_file;
 pub mod store;
-mod timestamp;
+pub(crate) mod timestamp;
 
 pub use cache_lock::{LockMode, LockOptions};
 pub use error::CacheError;

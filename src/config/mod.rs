@@ -7,6 +7,7 @@ mod calibration;
 pub mod error;
 mod models;
 pub mod pipeline;
+mod report;
 mod schema;
 mod simulate;
 pub mod units;

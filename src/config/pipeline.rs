@@ -28,6 +28,8 @@ pub const DYNAMIC_MIN_SAMPLES: usize = 2;
 pub struct Pipeline {
     /// Where the pipeline came from (a path, or `<embedded demo>`).
     pub source_name: String,
+    /// blake3 hex of the pipeline text.
+    pub source_blake3: String,
     /// The directory relative paths are resolved against.
     pub base_dir: PathBuf,
     pub name: String,
@@ -38,6 +40,28 @@ pub struct Pipeline {
     pub analysis: AnalysisSpec,
     /// `None`: no GMWM.
     pub models: Option<ModelsSpec>,
+    /// `None`: no report.
+    pub report: Option<ReportSpec>,
+}
+
+/// The report `driftlab run` renders at its end (`[report]`).
+#[derive(Clone, Debug)]
+pub struct ReportSpec {
+    /// `None`: the pipeline's title.
+    pub title: Option<String>,
+    /// The documents to render (`report.json` and the table CSVs are always written).
+    pub formats: Vec<ReportFormat>,
+    /// A folder with replacement templates (absolute).
+    pub templates: Option<PathBuf>,
+}
+
+/// A rendered document.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReportFormat {
+    /// `report.html`: one self-contained page.
+    Html,
+    /// `report.pdf`: typeset with typst, fonts embedded.
+    Pdf,
 }
 
 /// One IMU unit and its sources.

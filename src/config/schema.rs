@@ -16,6 +16,20 @@ pub(crate) struct RawPipeline {
     pub analysis: Option<Spanned<RawAnalysis>>,
     pub contamination: Option<Spanned<RawContamination>>,
     pub models: Option<Spanned<RawModels>>,
+    pub report: Option<Spanned<RawReport>>,
+}
+
+/// `[report]`: render the report at the end of `driftlab run` (absent: no report).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawReport {
+    /// Title of the report (default: the pipeline's `title`).
+    pub title: Option<String>,
+    /// `["html", "pdf"]` (default both).
+    pub formats: Option<Vec<Spanned<String>>>,
+    /// A folder whose `report.html.j2` / `report.typ` replace the embedded templates,
+    /// relative to the pipeline file.
+    pub templates: Option<Spanned<String>>,
 }
 
 /// `[models]`: the GMWM over a model set and the WIC selection (absent: no GMWM).

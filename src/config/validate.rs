@@ -17,6 +17,7 @@ use crate::config::models::models_spec;
 use crate::config::pipeline::{
     DYNAMIC_MIN_SAMPLES, DeclaredUnit, ImuSource, Pipeline, STATIC_MIN_SAMPLES, UnitSpec,
 };
+use crate::config::report::report_spec;
 use crate::config::schema::{
     RawDuplicates, RawGaps, RawImuSource, RawNedColumns, RawNonFinite, RawPipeline,
     RawPositionSource, RawRotation, RawSensorColumns, RawTime, RawUnit,
@@ -56,7 +57,9 @@ pub fn parse_pipeline(
     };
     let pipeline = v.pipeline(raw);
     if v.diags.is_empty() {
-        Ok(pipeline.expect("a pipeline without diagnostics"))
+        let mut p = pipeline.expect("a pipeline without diagnostics");
+        p.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        Ok(p)
     } else {
         Err(invalid(v.diags))
     }
@@ -166,8 +169,10 @@ impl Validator {
         let models = raw
             .models
             .and_then(|m| models_spec(self, m, analysis.compat));
+        let report = raw.report.and_then(|r| report_spec(self, r));
         Some(Pipeline {
             source_name: String::new(),
+            source_blake3: String::new(),
             base_dir: self.base_dir.clone(),
             name,
             title: meta.title.unwrap_or_else(|| meta.name.get_ref().clone()),
@@ -175,6 +180,7 @@ impl Validator {
             units,
             analysis,
             models,
+            report,
         })
     }
 
@@ -672,6 +678,11 @@ impl Validator {
 
 /// Access for the `simulate` sub-validator.
 impl Validator {
+    /// The folder relative paths of the pipeline resolve against.
+    pub(crate) fn base_dir(&self) -> &Path {
+        &self.base_dir
+    }
+
     pub(crate) fn report(
         &mut self,
         span: Range<usize>,

@@ -7,17 +7,18 @@ use crate::calibration::TriadFit;
 use crate::io::artefact::{CsvTable, num};
 use crate::stages::calibrate::CalibrationResult;
 
-/// One row per sensor axis.
-struct Row {
-    sensor: &'static str,
-    axis: &'static str,
-    bias_si: f64,
-    bias_se_si: f64,
-    bias: f64,
-    bias_se: f64,
-    unit: &'static str,
-    scale_ppm: f64,
-    scale_se_ppm: f64,
+/// One row per sensor axis: biases [SI, and mg or deg/h], scale factor [ppm] (NaN for the
+/// static-window gyro bias).
+pub(crate) struct Row {
+    pub sensor: &'static str,
+    pub axis: &'static str,
+    pub bias_si: f64,
+    pub bias_se_si: f64,
+    pub bias: f64,
+    pub bias_se: f64,
+    pub unit: &'static str,
+    pub scale_ppm: f64,
+    pub scale_se_ppm: f64,
 }
 
 /// One calibrated sensor of a result: its name, its fit, and its bias and bias SE in the
@@ -49,7 +50,9 @@ fn sensors(r: &CalibrationResult) -> Vec<SensorFit<'_>> {
     [accel, gyro].into_iter().flatten().collect()
 }
 
-fn rows(r: &CalibrationResult) -> Vec<Row> {
+/// The rows of the paper's Table 7: accelerometers, gyroscopes, then the static-window gyro
+/// bias when estimated.
+pub(crate) fn rows(r: &CalibrationResult) -> Vec<Row> {
     const AXES: [&str; 3] = ["x", "y", "z"];
     let mut out = Vec::new();
     for s in sensors(r) {

@@ -12,7 +12,7 @@ use crate::stochastic::acf::GmFit;
 use crate::stochastic::allan::NoiseTerm;
 
 /// The display quantity of an Allan noise term.
-fn quantity(term: NoiseTerm) -> Quantity {
+pub(crate) fn quantity(term: NoiseTerm) -> Quantity {
     match term {
         NoiseTerm::QN => Quantity::Quantisation,
         NoiseTerm::WN => Quantity::WhiteNoise,

@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use crate::io::artefact::{CsvTable, num, opt};
 use crate::report::units::{physical_display, si_text};
 use crate::stages::select::ModelSelection;
+use crate::stochastic::selection::SensorSelection;
 
 /// Every artefact table of a unit's selection: (file name, table).
 pub fn tables(s: &ModelSelection) -> Vec<(&'static str, CsvTable)> {
@@ -121,25 +122,28 @@ pub fn tables(s: &ModelSelection) -> Vec<(&'static str, CsvTable)> {
     ]
 }
 
+/// The structure chosen for a sensor type: `3GM+WN+RW (index 22, Σ WIC over 3 axes …)`.
+pub(crate) fn choice_text(c: &SensorSelection) -> String {
+    format!(
+        "{} (index {}, Σ WIC over {} axes {:.4e}{})",
+        c.model,
+        c.index,
+        c.axes.len(),
+        c.total_wic,
+        if c.fallback {
+            "; no model adequate on every axis, smallest WIC used"
+        } else {
+            ""
+        }
+    )
+}
+
 /// The text summary: the structure per sensor type and the best three models per axis.
 pub fn text(s: &ModelSelection, set_name: &str) -> String {
     let mut t = String::new();
     let _ = writeln!(t, "    model selection (GMWM + WIC over `{set_name}`):");
     for c in &s.per_sensor {
-        let _ = writeln!(
-            t,
-            "      {:<5} → {} (index {}, Σ WIC over {} axes {:.4e}{})",
-            c.sensor.name(),
-            c.model,
-            c.index,
-            c.axes.len(),
-            c.total_wic,
-            if c.fallback {
-                "; no model adequate on every axis, smallest WIC used"
-            } else {
-                ""
-            }
-        );
+        let _ = writeln!(t, "      {:<5} → {}", c.sensor.name(), choice_text(c));
     }
     for r in &s.rankings {
         let Some(channel) = r.channel else { continue };

@@ -11,10 +11,13 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::atomic_write::write_atomic;
+use crate::cache::timestamp::now_utc;
 use crate::config::Pipeline;
 use crate::io::error::IoError;
 use crate::io::imu::IngestReport;
 use crate::io::position::PositionReport;
+use crate::report::build::{BuildError, UnitReport, build};
+use crate::report::output::{self as report_output, RenderError};
 use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
 use crate::stages::characterise::{self, StageError};
 use crate::stages::ingest::{self, ChannelStats};
@@ -44,6 +47,12 @@ pub enum RunError {
         #[source]
         source: CalibrateError,
     },
+    /// The report could not be built.
+    #[error("report: {0}")]
+    ReportBuild(#[from] BuildError),
+    /// A report document could not be rendered.
+    #[error(transparent)]
+    ReportRender(#[from] RenderError),
     /// An output could not be written.
     #[error("cannot write `{path}`: {source}")]
     Output {
@@ -107,6 +116,34 @@ fn across_units(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, 
     Ok(Vec::new())
 }
 
+/// The report's files, when the pipeline has `[report]`.
+fn report(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
+    let Some(spec) = &p.report else {
+        return Ok(Vec::new());
+    };
+    let units: Vec<UnitReport> = results
+        .iter()
+        .map(|r| UnitReport {
+            id: &r.id,
+            label: r.label.as_deref(),
+            calibration: r.calibration.as_ref(),
+            characterisation: r.characterisation.as_deref(),
+            selection: r.selection.as_ref(),
+        })
+        .collect();
+    let versions = [
+        ("ingest", ingest::VERSION),
+        ("calibrate", calibrate_stage::VERSION),
+        ("characterise", characterise::VERSION),
+        ("select", select_stage::VERSION),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v))
+    .collect();
+    let model = build(p, &units, Vec::new(), now_utc(), versions)?;
+    Ok(report_output::files(&model, spec, &p.output)?)
+}
+
 /// Run a validated pipeline.
 pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
     let progress = indicatif::ProgressBar::new(p.units.len() as u64).with_message("ingesting");
@@ -133,6 +170,7 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
         results.push(o.results);
     }
     artefacts.extend(across_units(&results, p)?);
+    artefacts.extend(report(&results, p)?);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
     }

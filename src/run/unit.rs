@@ -9,7 +9,7 @@ use crate::config::pipeline::{CalibrationSource, ImuSource, UnitSpec};
 use crate::imu_log::Sensor;
 use crate::io::position::read_positions;
 use crate::report::{calibration, characterisation, selection};
-use crate::stages::calibrate::{self as calibrate_stage, calibrate};
+use crate::stages::calibrate::{self as calibrate_stage, CalibrationResult, calibrate};
 use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
 use crate::stages::ingest::{channel_stats, load_imu};
 use crate::stages::select::{ModelSelection, select};
@@ -24,11 +24,14 @@ pub(super) struct UnitOutcome {
     pub results: UnitResults,
 }
 
-/// The results of one unit that the stages across units read.
-#[expect(dead_code, reason = "read by the stages across units, being wired")]
+/// The results of one unit that the stages across units and the report read.
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
+    /// Its label, if the pipeline gives one.
+    pub label: Option<String>,
+    /// The calibration, if the unit has one.
+    pub calibration: Option<CalibrationResult>,
     /// The characterisation of the static log, if the unit has one.
     pub characterisation: Option<Vec<ChannelResult>>,
     /// The model selection on the static log, if the pipeline has `[models]`.
@@ -156,13 +159,15 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
         summary: UnitSummary {
             id: u.id.clone(),
             calibrated,
-            calibration_text: calibration.map(|(_, r)| calibration::text(&r)),
+            calibration_text: calibration.as_ref().map(|(_, r)| calibration::text(r)),
             imu,
             positions,
         },
         artefacts,
         results: UnitResults {
             id: u.id.clone(),
+            label: u.label.clone(),
+            calibration: calibration.map(|(_, r)| r),
             characterisation: characterised,
             selection: selected,
         },
