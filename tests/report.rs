@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::support::{driftlab, repo, texts};
+use crate::support::{driftlab, run_pipeline, texts};
 
 /// Whether `tool` is on the PATH; prints why the test skips when not.
 fn have(tool: &str, test: &str) -> bool {
@@ -20,24 +20,6 @@ fn have(tool: &str, test: &str) -> bool {
         );
     }
     found
-}
-
-/// Run `pipelines/<name>` into a fresh folder.
-fn run(name: &str) -> tempfile::TempDir {
-    let out = tempfile::tempdir().unwrap();
-    let pipeline = repo().join("pipelines").join(name);
-    let o = driftlab(
-        repo(),
-        &[
-            "run",
-            pipeline.to_str().unwrap(),
-            "-o",
-            out.path().to_str().unwrap(),
-        ],
-    );
-    let (stdout, stderr) = texts(&o);
-    assert!(o.status.success(), "{name} failed:\n{stdout}\n{stderr}");
-    out
 }
 
 fn report_json(dir: &Path) -> serde_json::Value {
@@ -124,7 +106,7 @@ fn demo_html_renders_in_headless_chromium_with_every_caption_and_no_external_res
     if !have("chromium", test) {
         return;
     }
-    let out = run("demo.toml");
+    let (_, out) = run_pipeline("demo.toml");
     let html_path = out.path().join("report.html");
     let html = std::fs::read_to_string(&html_path).unwrap();
     let report = report_json(out.path());
@@ -208,7 +190,7 @@ fn demo_pdf_has_its_pages_captions_and_selected_models() {
     if !have("pdftotext", test) || !have("pdfinfo", test) {
         return;
     }
-    let out = run("demo.toml");
+    let (_, out) = run_pipeline("demo.toml");
     let pdf = out.path().join("report.pdf");
     let bytes = std::fs::read(&pdf).unwrap();
     assert!(bytes.starts_with(b"%PDF-"));

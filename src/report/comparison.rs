@@ -5,9 +5,9 @@
 use crate::imu_log::{ChannelId, Sensor};
 use crate::report::build::UnitReport;
 use crate::report::characterisation::quantity;
-use crate::report::figures::figure;
+use crate::report::figures::{figure, tau_axes};
 use crate::report::model::{Block, Cell, Column, Section, Table};
-use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
+use crate::report::plots::{PlotError, Series, Stroke};
 use crate::report::units::{physical_display, to_display};
 use crate::stages::characterise::{ChannelResult, WvUsed};
 use crate::stochastic::allan::NoiseTerm;
@@ -230,22 +230,15 @@ fn overlays(
     units: &[UnitReport],
     ch: ChannelId,
 ) -> Result<Vec<crate::report::model::Figure>, PlotError> {
-    let axes = |what: &str, y: String| {
-        Plot::new(
-            format!("comparison {what} {ch}"),
-            PlotAxis {
-                label: "τ [s]".into(),
-                log: true,
-            },
-            PlotAxis {
-                label: y,
-                log: true,
-            },
-        )
-    };
     let si = ch.sensor.si_unit();
-    let mut ad = axes("adev", format!("Allan deviation σ(τ) [{si}]"));
-    let mut wv = axes("wv", format!("wavelet variance ν²(τ) [({si})²]"));
+    let mut ad = tau_axes(
+        &format!("comparison adev {ch}"),
+        format!("Allan deviation σ(τ) [{si}]"),
+    );
+    let mut wv = tau_axes(
+        &format!("comparison wv {ch}"),
+        format!("wavelet variance ν²(τ) [({si})²]"),
+    );
     for (k, u) in units.iter().enumerate() {
         let Some(r) = result(u, ch) else { continue };
         if let Some(a) = &r.allan {

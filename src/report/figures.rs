@@ -39,7 +39,7 @@ fn thin(x: &[f64]) -> Vec<f64> {
 }
 
 /// A log–log axis pair: τ [s] against `y`.
-fn tau_axes(title: &str, y: String) -> Plot {
+pub(crate) fn tau_axes(title: &str, y: String) -> Plot {
     Plot::new(
         title,
         PlotAxis {
@@ -58,7 +58,7 @@ fn of(sensor: Sensor, results: &[ChannelResult]) -> impl Iterator<Item = &Channe
     results.iter().filter(move |r| r.channel.sensor == sensor)
 }
 
-/// ACF of each axis with the fitted first-order GM ρ(τ) = σ²GM e^{−βτ} / γ̂(0) and the ±band
+/// ACF of each axis (from lag 1) with the fitted first-order GM ρ(τ) = σ²GM e^{−βτ} / γ̂(0) and the ±band
 /// of white noise.
 pub(crate) fn acf(
     unit: &str,
@@ -78,8 +78,11 @@ pub(crate) fn acf(
     );
     let mut band = None;
     for (k, r) in of(sensor, results).enumerate() {
-        let Some(a) = &r.acf else { continue };
-        let (x, y) = (thin(&a.lag_s), thin(&a.rho));
+        // From lag 1: ρ(0) = 1 always, and would flatten everything else.
+        let Some(a) = r.acf.as_ref().filter(|a| a.lag_s.len() > 1) else {
+            continue;
+        };
+        let (x, y) = (thin(&a.lag_s[1..]), thin(&a.rho[1..]));
         p.series.push(Series::new(
             format!("{} ACF", r.channel),
             &x,
