@@ -63,7 +63,9 @@ fn main() -> ExitCode {
                         | RunError::Evaluation { .. }
                         | RunError::Joint(_)
                         | RunError::Navigation { .. } => 5,
-                        RunError::Output { .. } => 4,
+                        RunError::Output { .. }
+                        | RunError::ReportBuild(_)
+                        | RunError::ReportRender(_) => 4,
                     };
                     eprintln!("{:?}", miette::Report::new(e));
                     ExitCode::from(code)

@@ -5,5 +5,6 @@ mod characterise;
 mod cli;
 mod data;
 mod navigate;
+mod report;
 mod select;
 mod support;

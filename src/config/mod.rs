@@ -10,6 +10,7 @@ mod models;
 mod navigation;
 pub mod overrides;
 pub mod pipeline;
+mod report;
 mod schema;
 mod simulate;
 pub mod units;

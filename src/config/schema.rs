@@ -25,6 +25,7 @@ pub(crate) struct RawPipeline {
     #[serde(default)]
     pub filter: BTreeMap<String, Spanned<RawFilter>>,
     pub outages: Option<Spanned<RawOutages>>,
+    pub report: Option<Spanned<RawReport>>,
 }
 
 /// `[defaults]`: partial source tables merged key by key into every unit's.
@@ -145,6 +146,19 @@ pub(crate) struct RawSchedule {
     pub gap_s: Option<Spanned<f64>>,
     pub end_margin_s: Option<Spanned<f64>>,
     pub count: Option<Spanned<u32>>,
+}
+
+/// `[report]`: render the report at the end of `driftlab run` (absent: no report).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawReport {
+    /// Title of the report (default: the pipeline's `title`).
+    pub title: Option<String>,
+    /// `["html", "pdf"]` (default both).
+    pub formats: Option<Vec<Spanned<String>>>,
+    /// A folder whose `report.html.j2` / `report.typ` replace the embedded templates,
+    /// relative to the pipeline file.
+    pub templates: Option<Spanned<String>>,
 }
 
 /// `[models]`: the GMWM over a model set and the WIC selection (absent: no GMWM).

@@ -19,6 +19,7 @@ use crate::config::navigation::{Context, RawNavigation, navigation_spec, unit_na
 use crate::config::pipeline::{
     DYNAMIC_MIN_SAMPLES, DeclaredUnit, ImuSource, Pipeline, STATIC_MIN_SAMPLES, UnitSpec,
 };
+use crate::config::report::report_spec;
 use crate::config::schema::{
     RawDuplicates, RawGaps, RawImuSource, RawNedColumns, RawNonFinite, RawPipeline,
     RawPositionSource, RawRotation, RawSensorColumns, RawTime, RawUnit,
@@ -62,7 +63,9 @@ pub fn parse_pipeline(
     };
     let pipeline = v.pipeline(raw);
     if v.diags.is_empty() {
-        Ok(pipeline.expect("a pipeline without diagnostics"))
+        let mut p = pipeline.expect("a pipeline without diagnostics");
+        p.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        Ok(p)
     } else {
         Err(invalid(v.diags))
     }
@@ -216,8 +219,10 @@ impl Validator {
                 has_acf: analysis.acf.is_some(),
             },
         );
+        let report = raw.report.and_then(|r| report_spec(self, r));
         Some(Pipeline {
             source_name: String::new(),
+            source_blake3: String::new(),
             base_dir: self.base_dir.clone(),
             data_dir: self.data_dir.clone(),
             overrides: Vec::new(),
@@ -228,6 +233,7 @@ impl Validator {
             analysis,
             models,
             navigation,
+            report,
         })
     }
 
@@ -740,6 +746,11 @@ impl Validator {
 
 /// Access for the `simulate` sub-validator.
 impl Validator {
+    /// The folder relative paths of the pipeline resolve against.
+    pub(crate) fn base_dir(&self) -> &Path {
+        &self.base_dir
+    }
+
     pub(crate) fn report(
         &mut self,
         span: Range<usize>,

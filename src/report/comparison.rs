@@ -1,240 +1,289 @@
-//! The comparison across units: which model each unit (and the joint fit) selected, per axis
-//! and per sensor type, and the parameters of one common structure per sensor type side by
-//! side — one column per unit, then their mean, standard deviation and range.
-
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
+//! The comparison across units of one pipeline: which model each unit selected, every
+//! parameter side by side with its spread, and the overlaid Allan deviations and wavelet
+//! variances per channel.
 
 use crate::imu_log::{ChannelId, Sensor};
-use crate::io::artefact::{CsvTable, num};
-use crate::report::units::physical_display;
-use crate::stages::select::ModelSelection;
+use crate::report::build::UnitReport;
+use crate::report::characterisation::quantity;
+use crate::report::figures::{figure, tau_axes};
+use crate::report::model::{Block, Cell, Column, Section, Table};
+use crate::report::plots::{PlotError, Series, Stroke};
+use crate::report::units::{physical_display, to_display};
+use crate::stages::characterise::{ChannelResult, WvUsed};
+use crate::stochastic::allan::NoiseTerm;
 
-/// The selections to compare: (unit id, selection); the joint fit under the id `joint`.
-pub type Selections<'a> = [(&'a str, &'a ModelSelection)];
-
-/// The common structure per sensor type: the joint fit's choice when given, else the index
-/// chosen by most units (ties: the smaller index).
-pub fn common_structure(
-    units: &Selections<'_>,
-    joint: Option<&ModelSelection>,
-) -> BTreeMap<Sensor, usize> {
-    if let Some(j) = joint {
-        return j.per_sensor.iter().map(|c| (c.sensor, c.index)).collect();
+/// (max − min) / |mean| [%] of the finite values; NaN with fewer than two.
+pub(crate) fn spread_percent(values: &[f64]) -> f64 {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.len() < 2 {
+        return f64::NAN;
     }
-    let mut votes: BTreeMap<Sensor, BTreeMap<usize, usize>> = BTreeMap::new();
-    for (_, s) in units {
-        for c in &s.per_sensor {
-            *votes
-                .entry(c.sensor)
-                .or_default()
-                .entry(c.index)
-                .or_default() += 1;
-        }
-    }
-    votes
-        .into_iter()
-        .map(|(sensor, v)| {
-            let best = v
-                .iter()
-                .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
-                .map(|(i, _)| *i)
-                .expect("a vote");
-            (sensor, best)
-        })
-        .collect()
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    100.0 * (hi - lo) / mean.abs()
 }
 
-/// The tables: (file name, table).
-pub fn tables(
-    units: &Selections<'_>,
-    joint: Option<&ModelSelection>,
-) -> Vec<(&'static str, CsvTable)> {
-    let mut all: Vec<(&str, &ModelSelection)> = units.to_vec();
-    if let Some(j) = joint {
-        all.push(("joint", j));
-    }
-    let mut chosen = CsvTable::new(&[
-        "unit",
-        "channel",
-        "axis_index",
-        "axis_model",
-        "sensor_index",
-        "sensor_model",
-    ]);
-    for (id, s) in &all {
-        for r in &s.rankings {
-            let Some(channel) = r.channel else { continue };
-            let axis = r.selected_row();
-            let sensor = s.sensor_choice(channel.sensor);
-            chosen.push(vec![
-                (*id).to_owned(),
-                channel.to_string(),
-                axis.index.to_string(),
-                axis.model.to_string(),
-                sensor.map_or_else(String::new, |c| c.index.to_string()),
-                sensor.map_or_else(String::new, |c| c.model.to_string()),
-            ]);
-        }
-    }
-    let common = common_structure(units, joint);
-    let mut header: Vec<String> = ["channel", "model", "component", "kind", "parameter", "unit"]
-        .map(str::to_owned)
-        .to_vec();
-    header.extend(all.iter().map(|(id, _)| (*id).to_owned()));
-    header.extend(
-        [
-            "mean_of_units",
-            "sd_of_units",
-            "min_of_units",
-            "max_of_units",
-        ]
-        .map(str::to_owned),
+/// The channels characterised by any unit, in channel order.
+fn channels(units: &[UnitReport]) -> Vec<ChannelId> {
+    let mut out: Vec<ChannelId> = units
+        .iter()
+        .flat_map(|u| u.characterisation.unwrap_or(&[]))
+        .map(|r| r.channel)
+        .collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
+fn result<'a>(u: &UnitReport<'a>, ch: ChannelId) -> Option<&'a ChannelResult> {
+    u.characterisation?.iter().find(|r| r.channel == ch)
+}
+
+/// A table with the `lead` columns, one column per unit, and the spread.
+fn per_unit_table(units: &[UnitReport], slug: &str, caption: String, lead: &[&str]) -> Table {
+    let mut columns: Vec<Column> = lead.iter().map(|c| Column::text(c)).collect();
+    columns.extend(units.iter().map(|u| Column::text(u.id)));
+    columns.push(Column::num("spread (max−min)/mean", "%"));
+    Table::new(slug.to_owned(), caption, columns)
+}
+
+/// Push a row: the lead cells, one value per unit, and their spread.
+fn push_values(t: &mut Table, lead: Vec<Cell>, values: &[Option<f64>]) {
+    let mut row = lead;
+    row.extend(values.iter().map(|v| Cell::opt(*v)));
+    let finite: Vec<f64> = values.iter().flatten().copied().collect();
+    row.push(Cell::num(spread_percent(&finite)));
+    t.push(row);
+}
+
+/// The section comparing `units` (two or more).
+pub(crate) fn section(units: &[UnitReport]) -> Result<Section, PlotError> {
+    let mut blocks = Vec::new();
+    let mut chosen = Table::new(
+        "comparison-selected-models".into(),
+        "Model structure selected per sensor type in each unit (index in the model set).".into(),
+        vec![
+            Column::text("unit"),
+            Column::text("gyroscopes"),
+            Column::text("accelerometers"),
+        ],
     );
-    let mut params = CsvTable::with_columns(header);
-    for row in parameter_rows(&all, &common) {
-        let of_units = &row.values[..units.len()];
-        let n = of_units.len() as f64;
-        let mean = of_units.iter().sum::<f64>() / n;
-        let sd = if of_units.len() > 1 {
-            (of_units.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-        } else {
-            f64::NAN
+    for u in units {
+        let Some(s) = u.selection else { continue };
+        let pick = |sensor| {
+            s.sensor_choice(sensor)
+                .map_or("—".to_owned(), |c| format!("{} ({})", c.model, c.index))
         };
-        let mut cells = vec![
-            row.channel.to_string(),
-            row.model.clone(),
-            row.component.to_string(),
-            row.kind.to_owned(),
-            row.parameter.to_owned(),
-            row.unit.to_owned(),
-        ];
-        cells.extend(row.values.iter().map(|v| num(*v)));
-        cells.extend([
-            num(mean),
-            num(sd),
-            num(of_units.iter().copied().fold(f64::INFINITY, f64::min)),
-            num(of_units.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+        chosen.push(vec![
+            Cell::text(u.id),
+            Cell::text(pick(Sensor::Gyro)),
+            Cell::text(pick(Sensor::Accel)),
         ]);
-        params.push(cells);
     }
-    vec![
-        ("selection_by_unit.csv", chosen),
-        ("parameters_by_unit.csv", params),
-    ]
-}
-
-/// One parameter of the common structure on one axis, across the selections (display units).
-struct ParameterRow {
-    channel: ChannelId,
-    model: String,
-    component: usize,
-    kind: &'static str,
-    parameter: &'static str,
-    unit: &'static str,
-    values: Vec<f64>,
-}
-
-fn parameter_rows(all: &Selections<'_>, common: &BTreeMap<Sensor, usize>) -> Vec<ParameterRow> {
-    let Some((_, first)) = all.first() else {
-        return Vec::new();
-    };
-    let mut rows = Vec::new();
-    for r in &first.rankings {
-        let Some(channel) = r.channel else { continue };
-        let Some(&index) = common.get(&channel.sensor) else {
-            continue;
+    if !chosen.rows.is_empty() {
+        blocks.push(Block::Table(chosen));
+    }
+    let mut noise = per_unit_table(
+        units,
+        "comparison-noise-terms",
+        "Allan noise terms and the ACF Gauss–Markov β per channel, one column per unit, with their spread.".into(),
+        &["channel", "parameter", "unit"],
+    );
+    for ch in channels(units) {
+        let s = ch.sensor;
+        let term = |t: NoiseTerm| {
+            let unit = to_display(s, quantity(t), 1.0).1;
+            let values: Vec<Option<f64>> = units
+                .iter()
+                .map(|u| {
+                    let rd = &result(u, ch)?.allan.as_ref()?.reading;
+                    let v = match t {
+                        NoiseTerm::WN => rd.white_noise.map(|x| x.value),
+                        NoiseTerm::BI => rd.bias_instability.map(|x| x.value),
+                        _ => rd.random_walk.map(|x| x.value),
+                    }?;
+                    Some(to_display(s, quantity(t), v).0)
+                })
+                .collect();
+            (unit, values)
         };
-        let per_unit: Vec<Vec<(f64, &'static str, &'static str, &'static str)>> = all
-            .iter()
-            .map(|(_, s)| {
-                s.rankings
-                    .iter()
-                    .find(|x| x.channel == Some(channel))
-                    .and_then(|x| x.fit(index))
-                    .map(|fit| {
-                        fit.physical(s.dt_s)
-                            .into_iter()
-                            .map(|p| {
-                                let (v, unit) = physical_display(
-                                    channel.sensor,
-                                    p.param.si_unit,
-                                    p.param.value_si,
-                                );
-                                (v, unit, p.kind.code(), p.param.name)
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default()
-            })
-            .collect();
-        let model = r
-            .fit(index)
-            .map_or_else(String::new, |f| f.model.to_string());
-        for (k, &(_, unit, kind, parameter)) in per_unit[0].iter().enumerate() {
-            rows.push(ParameterRow {
-                channel,
-                model: model.clone(),
-                component: k + 1,
-                kind,
-                parameter,
-                unit,
-                values: per_unit
-                    .iter()
-                    .map(|u| u.get(k).map_or(f64::NAN, |p| p.0))
-                    .collect(),
-            });
-        }
-    }
-    rows
-}
-
-/// The text summary: the structure each unit chose per sensor type, and whether they agree.
-pub fn text(
-    units: &Selections<'_>,
-    joint: Option<&ModelSelection>,
-    joint_units: &[String],
-) -> String {
-    let mut t = String::new();
-    let _ = writeln!(t, "\nacross units:");
-    let mut by_sensor: BTreeMap<Sensor, Vec<String>> = BTreeMap::new();
-    for (id, s) in units {
-        for c in &s.per_sensor {
-            by_sensor
-                .entry(c.sensor)
-                .or_default()
-                .push(format!("{id}: {} ({})", c.model, c.index));
-        }
-    }
-    for (sensor, choices) in &by_sensor {
-        let distinct: std::collections::BTreeSet<&str> = choices
-            .iter()
-            .map(|c| c.split_once(": ").map_or("", |x| x.1))
-            .collect();
-        let _ = writeln!(
-            t,
-            "  {:<5} {} — {}",
-            sensor.name(),
-            choices.join(", "),
-            if distinct.len() == 1 {
-                "the same structure on every unit".to_owned()
-            } else {
-                format!("{} different structures", distinct.len())
-            }
-        );
-    }
-    if let Some(j) = joint {
-        for c in &j.per_sensor {
-            let _ = writeln!(
-                t,
-                "  {:<5} joint fit of {} → {} (index {}, Σ WIC {:.4e})",
-                c.sensor.name(),
-                joint_units.join(", "),
-                c.model,
-                c.index,
-                c.total_wic
+        for (t, name) in [
+            (NoiseTerm::WN, "white noise N"),
+            (NoiseTerm::BI, "bias instability B"),
+            (NoiseTerm::RW, "random walk K"),
+        ] {
+            let (unit, values) = term(t);
+            push_values(
+                &mut noise,
+                vec![
+                    Cell::text(ch.to_string()),
+                    Cell::text(name),
+                    Cell::text(unit),
+                ],
+                &values,
             );
         }
+        let beta: Vec<Option<f64>> = units
+            .iter()
+            .map(|u| Some(result(u, ch)?.acf.as_ref()?.fit.estimate()?.beta))
+            .collect();
+        push_values(
+            &mut noise,
+            vec![
+                Cell::text(ch.to_string()),
+                Cell::text("ACF GM β"),
+                Cell::text("1/s"),
+            ],
+            &beta,
+        );
     }
-    t
+    if !noise.rows.is_empty() {
+        blocks.push(Block::Table(noise));
+    }
+    blocks.extend(gmwm_parameters(units).into_iter().map(Block::Table));
+    for ch in channels(units) {
+        blocks.extend(overlays(units, ch)?.into_iter().map(Block::Figure));
+    }
+    Ok(Section {
+        id: "comparison".into(),
+        title: "Comparison across units".into(),
+        blocks,
+    })
+}
+
+/// Per sensor type whose selected structure is the same in every unit: its parameters per
+/// channel side by side.
+fn gmwm_parameters(units: &[UnitReport]) -> Vec<Table> {
+    let mut out = Vec::new();
+    for sensor in [Sensor::Gyro, Sensor::Accel] {
+        let choices: Vec<_> = units
+            .iter()
+            .map(|u| {
+                u.selection
+                    .and_then(|s| s.sensor_choice(sensor).map(|c| (s, c)))
+            })
+            .collect();
+        let Some(Some((_, first))) = choices.first() else {
+            continue;
+        };
+        if choices
+            .iter()
+            .any(|c| c.is_none_or(|(_, c)| c.model != first.model))
+        {
+            continue;
+        }
+        let mut t = per_unit_table(
+            units,
+            &format!("comparison-gmwm-{}", sensor.name()),
+            format!(
+                "{}: GMWM estimates of the common selected model {} per channel, one column per unit, with their spread.",
+                crate::report::tables::sensor_title(sensor),
+                first.model
+            ),
+            &["channel", "component", "parameter", "unit"],
+        );
+        for &ch in &first.axes {
+            let per_unit: Vec<Vec<_>> = choices
+                .iter()
+                .map(|c| {
+                    let (s, _) = c.expect("checked above");
+                    s.sensor_fit(ch)
+                        .map(|f| f.physical(s.dt_s))
+                        .unwrap_or_default()
+                })
+                .collect();
+            for (k, p) in per_unit[0].iter().enumerate() {
+                let unit = physical_display(sensor, p.param.si_unit, 1.0).1;
+                let values: Vec<Option<f64>> = per_unit
+                    .iter()
+                    .map(|ps| {
+                        ps.get(k)
+                            .map(|q| physical_display(sensor, q.param.si_unit, q.param.value_si).0)
+                    })
+                    .collect();
+                push_values(
+                    &mut t,
+                    vec![
+                        Cell::text(ch.to_string()),
+                        Cell::text(format!("{}:{}", p.component + 1, p.kind.code())),
+                        Cell::text(format!("{} {}", p.param.name, p.param.symbol)),
+                        Cell::text(unit),
+                    ],
+                    &values,
+                );
+            }
+        }
+        if !t.rows.is_empty() {
+            out.push(t);
+        }
+    }
+    out
+}
+
+/// The Allan deviations and the wavelet variances (the ones the GMWM used) of every unit on
+/// `ch`, overlaid.
+fn overlays(
+    units: &[UnitReport],
+    ch: ChannelId,
+) -> Result<Vec<crate::report::model::Figure>, PlotError> {
+    let si = ch.sensor.si_unit();
+    let mut ad = tau_axes(
+        &format!("comparison adev {ch}"),
+        format!("Allan deviation σ(τ) [{si}]"),
+    );
+    let mut wv = tau_axes(
+        &format!("comparison wv {ch}"),
+        format!("wavelet variance ν²(τ) [({si})²]"),
+    );
+    for (k, u) in units.iter().enumerate() {
+        let Some(r) = result(u, ch) else { continue };
+        if let Some(a) = &r.allan {
+            let tau: Vec<f64> = a.av.points.iter().map(|p| p.tau_s).collect();
+            let adev: Vec<f64> = a.av.points.iter().map(|p| p.adev).collect();
+            ad.series
+                .push(Series::new(u.id, &tau, &adev, k, Stroke::Solid));
+        }
+        if let Some(w) = &r.wavelet {
+            let used = match w.used {
+                WvUsed::Classical => &w.classical,
+                WvUsed::Robust => &w.robust,
+            };
+            let scale: Vec<f64> = used.scales.iter().map(|s| s * r.dt_s).collect();
+            wv.series
+                .push(Series::new(u.id, &scale, &used.variance, k, Stroke::Solid));
+        }
+    }
+    let mut out = Vec::new();
+    if !ad.series.is_empty() {
+        out.push(figure(
+            format!("comparison-adev-{ch}"),
+            format!("{ch}: Allan deviation of every unit, overlaid."),
+            &ad,
+        )?);
+    }
+    if !wv.series.is_empty() {
+        out.push(figure(
+            format!("comparison-wv-{ch}"),
+            format!("{ch}: wavelet variance (the one the GMWM used) of every unit, overlaid."),
+            &wv,
+        )?);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_by_hand() {
+        // (3 − 1) / 2 = 100 %.
+        assert!((spread_percent(&[1.0, 2.0, 3.0]) - 100.0).abs() < 1e-12);
+        assert!((spread_percent(&[-1.0, -3.0]) - 100.0).abs() < 1e-12);
+        assert!(spread_percent(&[1.0, f64::NAN]).is_nan());
+    }
 }

@@ -12,11 +12,14 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::atomic_write::write_atomic;
+use crate::cache::timestamp::now_utc;
 use crate::config::Pipeline;
 use crate::io::error::IoError;
 use crate::io::imu::IngestReport;
 use crate::io::position::PositionReport;
-use crate::report::{comparison, selection};
+use crate::report::build::{BuildError, UnitReport, build};
+use crate::report::output::{self as report_output, RenderError};
+use crate::report::{across_units as unit_comparison, selection};
 use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
 use crate::stages::characterise::{self, StageError};
 use crate::stages::evaluate::{self as evaluate_stage, EvaluateError};
@@ -68,6 +71,12 @@ pub enum RunError {
         #[source]
         source: NavigateError,
     },
+    /// The report could not be built.
+    #[error("report: {0}")]
+    ReportBuild(#[from] BuildError),
+    /// A report document could not be rendered.
+    #[error(transparent)]
+    ReportRender(#[from] RenderError),
     /// An output could not be written.
     #[error("cannot write `{path}`: {source}")]
     Output {
@@ -194,14 +203,42 @@ fn compare_units(
     if selections.len() < 2 && joint.is_none() {
         return Ok((artefacts, String::new()));
     }
-    for (name, table) in comparison::tables(&selections, joint.as_ref()) {
+    for (name, table) in unit_comparison::tables(&selections, joint.as_ref()) {
         artefacts.push((dir.join(name), table.to_text().into_bytes()));
     }
-    let mut text = comparison::text(&selections, joint.as_ref(), &models.joint);
+    let mut text = unit_comparison::text(&selections, joint.as_ref(), &models.joint);
     if let Some(j) = &joint {
         text.push_str(&selection::text(j, &models.set.name));
     }
     Ok((artefacts, text))
+}
+
+/// The report's files, when the pipeline has `[report]`.
+fn report(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
+    let Some(spec) = &p.report else {
+        return Ok(Vec::new());
+    };
+    let units: Vec<UnitReport> = results
+        .iter()
+        .map(|r| UnitReport {
+            id: &r.id,
+            label: r.label.as_deref(),
+            calibration: r.calibration.as_ref(),
+            characterisation: r.characterisation.as_deref(),
+            selection: r.selection.as_ref(),
+        })
+        .collect();
+    let versions = [
+        ("ingest", ingest::VERSION),
+        ("calibrate", calibrate_stage::VERSION),
+        ("characterise", characterise::VERSION),
+        ("select", select_stage::VERSION),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v))
+    .collect();
+    let model = build(p, &units, Vec::new(), now_utc(), versions)?;
+    Ok(report_output::files(&model, spec, &p.output)?)
 }
 
 /// Run a validated pipeline.
@@ -231,6 +268,7 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
     }
     let (across, across_text, navigation) = across_units(&results, p)?;
     artefacts.extend(across);
+    artefacts.extend(report(&results, p)?);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
     }

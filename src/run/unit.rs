@@ -11,7 +11,7 @@ use crate::io::position::read_positions;
 use crate::io::wv_table::read_wv;
 use crate::position_log::PositionLog;
 use crate::report::{calibration, characterisation, evaluation, selection};
-use crate::stages::calibrate::{self as calibrate_stage, calibrate};
+use crate::stages::calibrate::{self as calibrate_stage, CalibrationResult, calibrate};
 use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
 use crate::stages::evaluate::evaluate_given;
 use crate::stages::ingest::{channel_stats, load_imu};
@@ -28,10 +28,14 @@ pub(super) struct UnitOutcome {
     pub results: UnitResults,
 }
 
-/// The results of one unit that the stages across units read.
+/// The results of one unit that the stages across units and the report read.
 pub(super) struct UnitResults {
     /// The unit's id.
     pub id: String,
+    /// Its label, if the pipeline gives one.
+    pub label: Option<String>,
+    /// The calibration, if the unit has one.
+    pub calibration: Option<CalibrationResult>,
     /// The characterisation of the static log, if the unit has one.
     pub characterisation: Option<Vec<ChannelResult>>,
     /// The wavelet variance per axis the GMWM used and the sampling interval [s], if any.
@@ -200,7 +204,7 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
         summary: UnitSummary {
             id: u.id.clone(),
             calibrated,
-            calibration_text: calibration.map(|(_, r)| calibration::text(&r)),
+            calibration_text: calibration.as_ref().map(|(_, r)| calibration::text(r)),
             selection_text,
             imu,
             positions,
@@ -208,6 +212,8 @@ pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunErr
         artefacts,
         results: UnitResults {
             id: u.id.clone(),
+            label: u.label.clone(),
+            calibration: calibration.map(|(_, r)| r),
             characterisation: characterised,
             gmwm_input,
             selection: selected,
