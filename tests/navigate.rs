@@ -76,6 +76,28 @@ fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_ou
         // 21 navigation columns and one per sensor state.
         assert_eq!(sol[0].len(), 21 + states - 9);
     }
+    // The report's navigation section holds the same Table 6 and the drift figure.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("report.json")).unwrap())
+            .unwrap();
+    let nav = report["sections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["id"] == "navigation")
+        .expect("a navigation section");
+    let blocks = nav["blocks"].as_array().unwrap();
+    let t6 = blocks.iter().find(|b| b["kind"] == "table").unwrap();
+    assert!(t6["caption"].as_str().unwrap().contains("Table 6"));
+    // Three outages and four summary rows; a variant column per filter.
+    assert_eq!(t6["rows"].as_array().unwrap().len(), 3 + 4);
+    assert!(
+        blocks
+            .iter()
+            .any(|b| b["kind"] == "figure" && b["svg"].as_str().unwrap().starts_with("<svg"))
+    );
+    let html = std::fs::read_to_string(out.path().join("report.html")).unwrap();
+    assert!(html.contains("Navigation through GNSS outages"));
     let table = csv(&dir.join("navigation.csv"));
     assert_eq!(
         table[0][4..],

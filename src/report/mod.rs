@@ -13,6 +13,7 @@ mod figures;
 pub mod html;
 pub mod model;
 pub mod navigation;
+pub(crate) mod outage_section;
 pub mod output;
 pub mod pdf;
 pub mod plots;

@@ -18,6 +18,7 @@ use crate::io::error::IoError;
 use crate::io::imu::IngestReport;
 use crate::io::position::PositionReport;
 use crate::report::build::{BuildError, UnitReport, build};
+use crate::report::outage_section::section as outage_section;
 use crate::report::output::{self as report_output, RenderError};
 use crate::report::{across_units as unit_comparison, selection};
 use crate::stages::calibrate::{self as calibrate_stage, CalibrateError};
@@ -214,7 +215,11 @@ fn compare_units(
 }
 
 /// The report's files, when the pipeline has `[report]`.
-fn report(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunError> {
+fn report(
+    results: &[UnitResults],
+    navigation: Option<&[DriveSummary]>,
+    p: &Pipeline,
+) -> Result<Vec<Artefact>, RunError> {
     let Some(spec) = &p.report else {
         return Ok(Vec::new());
     };
@@ -233,11 +238,19 @@ fn report(results: &[UnitResults], p: &Pipeline) -> Result<Vec<Artefact>, RunErr
         ("calibrate", calibrate_stage::VERSION),
         ("characterise", characterise::VERSION),
         ("select", select_stage::VERSION),
+        ("evaluate", evaluate_stage::VERSION),
+        ("navigate", navigate_stage::VERSION),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
     .collect();
-    let model = build(p, &units, Vec::new(), now_utc(), versions)?;
+    let more = match navigation {
+        Some(drives) if !drives.is_empty() => {
+            vec![outage_section(drives).map_err(BuildError::from)?]
+        }
+        _ => Vec::new(),
+    };
+    let model = build(p, &units, more, now_utc(), versions)?;
     Ok(report_output::files(&model, spec, &p.output)?)
 }
 
@@ -268,7 +281,7 @@ pub fn run_pipeline(p: &Pipeline) -> Result<RunSummary, RunError> {
     }
     let (across, across_text, navigation) = across_units(&results, p)?;
     artefacts.extend(across);
-    artefacts.extend(report(&results, p)?);
+    artefacts.extend(report(&results, navigation.as_deref(), p)?);
     for (path, bytes) in artefacts {
         write_atomic(&path, &bytes).map_err(|source| RunError::Output { path, source })?;
     }

@@ -12,7 +12,7 @@ use crate::config::pipeline::{
     DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan, UnitSpec,
 };
 use crate::nav::outage::{
-    Alignment, Consistency, OutageMetrics, OutageSummary, OutageWindow, Reference,
+    Alignment, Consistency, DriftCurve, OutageMetrics, OutageSummary, OutageWindow, Reference,
 };
 use crate::report::navigation as report;
 use crate::stages::navigate::{
@@ -33,6 +33,8 @@ pub struct VariantSummary {
     pub summary: OutageSummary,
     pub consistency_outages: Option<Consistency>,
     pub consistency_all: Option<Consistency>,
+    /// Horizontal error against time since the outage start.
+    pub curve: DriftCurve,
 }
 
 /// One drive, as summarised.
@@ -214,6 +216,7 @@ fn summary(d: &DriveSpec, source: String, run: DriveRun, text: String) -> DriveS
                 summary: v.report.summary,
                 consistency_outages: v.report.consistency_outages,
                 consistency_all: v.report.consistency_all,
+                curve: v.report.curve,
             })
             .collect(),
         text,
