@@ -55,6 +55,19 @@ fn embedded_demo_runs_with_no_arguments_and_matches_its_model() {
     let sigma_wn = 2.0 / 60.0 * 10.0;
     assert!((num(&gx["std"]) - sigma_wn).abs() < 0.02 * sigma_wn, "{gx}");
     assert!(out.contains("written:"), "{out}");
+    // Every stage ran: the model selection, both filters through the three outages, and
+    // the report.
+    let demo = dir.path().join("out/demo");
+    assert!(demo.join("sim-mems/ranking.csv").is_file());
+    let nav = s["navigation"][0]["variants"].as_array().unwrap();
+    assert_eq!(nav.len(), 2);
+    for v in nav {
+        assert_eq!(v["outages"].as_array().unwrap().len(), 3, "{v}");
+    }
+    assert!(demo.join("sim-mems/navigation/navigation.csv").is_file());
+    for f in ["report.html", "report.pdf", "report.json"] {
+        assert!(demo.join(f).is_file(), "{f}");
+    }
 }
 
 /// Write a pipeline into a temporary folder, `check` it, return (exit code, stderr).
