@@ -17,6 +17,9 @@ pub mod units;
 mod validate;
 mod wv_input;
 
+#[cfg(test)]
+mod robustness_tests;
+
 use std::path::{Path, PathBuf};
 
 pub use error::ConfigError;
