@@ -241,3 +241,42 @@ fn scale_factor_states_are_added_from_the_pipeline() {
         "{err}"
     );
 }
+
+#[test]
+fn adis16405_models_with_the_real_noise_of_another_replicate() {
+    // The paper's Table 6 experiment with real ADIS16405 noise (imu1) and models from imu2.
+    if shared_data("adis16405_models_with_the_real_noise_of_another_replicate").is_none() {
+        return;
+    }
+    let (s, out) = run_pipeline("adis16405-nav.toml");
+    let drive = &s["navigation"][0];
+    assert_eq!(drive["drive"], "imu1");
+    let variants = drive["variants"].as_array().unwrap();
+    assert_eq!(variants.len(), 2);
+    let table = csv(&out.path().join("imu1/navigation/navigation.csv"));
+    assert_eq!(
+        table.len(),
+        1 + 4 + 4,
+        "four outages, then rms, mean, max, %"
+    );
+    for name in ["extended_max_horizontal_m", "standard_max_horizontal_m"] {
+        let maxima = col(&table[..5], name);
+        eprintln!("{name}: {maxima:?} m");
+        // Finite and physically sane for a MEMS IMU: 60 s unaided at 0.5 deg/s turn-on bias
+        // and 20 mg is below half a kilometre.
+        assert!(
+            maxima
+                .iter()
+                .all(|m| m.is_finite() && *m > 0.0 && *m < 500.0),
+            "{maxima:?}"
+        );
+    }
+    // Reported whichever way it goes (see the README): the RMS of each variant.
+    let rms = &table[5];
+    assert_eq!(rms[0], "rms");
+    eprintln!(
+        "RMS of the maxima: extended {} m, standard {} m",
+        rms[4], rms[5]
+    );
+    assert!(out.path().join("report.html").is_file());
+}
