@@ -85,6 +85,19 @@ pub(crate) fn shared_data(test: &str) -> Option<PathBuf> {
     data_file(test, "")
 }
 
+/// 3GM+WN+RW at 100 Hz with correlation times 0.1 s, 1 s and 10 s (per-sample parameters).
+pub(crate) fn three_gm_truth() -> Vec<Process> {
+    let dt = 0.01;
+    vec![
+        // β = 1/τ_c.
+        Process::gauss_markov(10.0, 0.5, dt),
+        Process::gauss_markov(1.0, 0.25, dt),
+        Process::gauss_markov(0.1, 0.15, dt),
+        Process::WhiteNoise { sigma2: 1.0 },
+        Process::RandomWalk { gamma2: 1e-5 },
+    ]
+}
+
 /// A classical WV equal to the implied WV of `processes` at levels 1..=`levels`, with the eta3
 /// intervals a series of `n` samples would have.
 pub(crate) fn synthetic_wv(processes: &[Process], n: usize, levels: u32) -> WaveletVariance {

@@ -15,7 +15,7 @@ use crate::stages::navigate::{DriveRun, VariantRun};
 type StatPick = fn(&Stats) -> f64;
 
 /// The statistics of the per-outage maxima the comparison reports, with their names.
-const SUMMARY_STATS: [(&str, StatPick); 3] =
+pub(crate) const SUMMARY_STATS: [(&str, StatPick); 3] =
     [("rms", |s| s.rms), ("mean", |s| s.mean), ("max", |s| s.max)];
 
 /// The SI unit of a sensor state's value.

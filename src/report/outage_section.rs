@@ -4,6 +4,7 @@
 
 use crate::report::figures::figure;
 use crate::report::model::{Block, Cell, Column, Section, Table};
+use crate::report::navigation::SUMMARY_STATS;
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
 use crate::run::{DriveSummary, VariantSummary};
 
@@ -63,23 +64,32 @@ fn table6(d: &DriveSummary) -> Table {
         );
         t.push(row);
     }
-    type Stat = fn(&VariantSummary) -> f64;
-    let stats: [(&str, Stat); 4] = [
-        ("RMS", |v| v.summary.max_horizontal.rms),
-        ("mean", |v| v.summary.max_horizontal.mean),
-        ("max", |v| v.summary.max_horizontal.max),
-        ("% of distance", |v| v.summary.relative_horizontal_percent),
-    ];
-    for (name, get) in stats {
+    let mut summary = |name: &str, cells: Vec<Cell>| {
         let mut row = vec![
             Cell::text(name),
             Cell::opt(None),
             Cell::opt(None),
             Cell::opt(None),
         ];
-        row.extend(d.variants.iter().map(|v| Cell::num(get(v))));
+        row.extend(cells);
         t.push(row);
+    };
+    for (name, get) in SUMMARY_STATS {
+        summary(
+            name,
+            d.variants
+                .iter()
+                .map(|v| Cell::num(get(&v.summary.max_horizontal)))
+                .collect(),
+        );
     }
+    summary(
+        "% of distance",
+        d.variants
+            .iter()
+            .map(|v| Cell::num(v.summary.relative_horizontal_percent))
+            .collect(),
+    );
     t
 }
 

@@ -2178,23 +2178,10 @@ fn generated_starts(problem: &Projected, options: &FitOptions) -> Vec<(StartKind
 mod tests {
     use super::*;
     use crate::stochastic::wavelet::{LevelConvention, Tuning, max_levels};
-    use crate::test_data::{data_file, read_columns, synthetic_wv};
+    use crate::test_data::{data_file, read_columns, synthetic_wv, three_gm_truth};
 
     fn m(s: &str) -> Model {
         Model::parse(s).unwrap()
-    }
-
-    /// 3GM+WN+RW at 100 Hz with correlation times 0.1 s, 1 s and 10 s (per sample).
-    fn three_gm_truth() -> Vec<Process> {
-        let dt = 0.01;
-        vec![
-            // β = 1/τ_c.
-            Process::gauss_markov(10.0, 0.5, dt),
-            Process::gauss_markov(1.0, 0.25, dt),
-            Process::gauss_markov(0.1, 0.15, dt),
-            Process::WhiteNoise { sigma2: 1.0 },
-            Process::RandomWalk { gamma2: 1e-5 },
-        ]
     }
 
     fn values(processes: &[Process]) -> Vec<f64> {

@@ -776,7 +776,7 @@ mod tests {
     use crate::stochastic::distributions::normal_quantile;
     use crate::stochastic::gmwm::fit;
     use crate::stochastic::wavelet::{LevelConvention, classical_wv, max_levels};
-    use crate::test_data::{data_file, read_columns, synthetic_wv};
+    use crate::test_data::{data_file, read_columns, synthetic_wv, three_gm_truth};
 
     fn m(s: &str) -> Model {
         Model::parse(s).unwrap()
@@ -794,18 +794,6 @@ mod tests {
     fn simulated_wv(processes: &[Process], n: usize, seed: u64) -> WaveletVariance {
         let x = simulate_model(processes, n, seed, 0);
         classical_wv(&x, max_levels(n, LevelConvention::Estimation), 0.05)
-    }
-
-    /// 3GM+WN+RW at 100 Hz with correlation times 0.1, 1 and 10 s.
-    fn three_gm_truth() -> Vec<Process> {
-        let dt = 0.01;
-        vec![
-            Process::gauss_markov(10.0, 0.5, dt),
-            Process::gauss_markov(1.0, 0.25, dt),
-            Process::gauss_markov(0.1, 0.15, dt),
-            Process::WhiteNoise { sigma2: 1.0 },
-            Process::RandomWalk { gamma2: 1e-5 },
-        ]
     }
 
     #[test]
