@@ -66,7 +66,7 @@ pub fn channel_stats(
 }
 
 /// Sample mean and standard deviation (n − 1 denominator), summed in order.
-fn mean_std(v: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_std(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     if v.is_empty() {
         return (f64::NAN, f64::NAN);

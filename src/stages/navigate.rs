@@ -27,6 +27,7 @@ use crate::sim::trajectory::{
     AxisError, GnssSpec, ImuErrors, ImuSampling, RecordedNoise, simulate_drive,
 };
 use crate::stages::characterise::ChannelResult;
+use crate::stages::ingest::mean_std;
 use crate::stages::select::ModelSelection;
 use crate::stochastic::acf::GmFit;
 use crate::stochastic::process::Process;
@@ -233,9 +234,8 @@ fn acf_model(
         ),
         GmFit::NoCorrelation { reason, .. } => {
             let values = log.channel(id).map_or(&[][..], |c| c.values.as_slice());
-            let n = values.len().max(1) as f64;
-            let mean = values.iter().sum::<f64>() / n;
-            let var = values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+            let (_, sd) = mean_std(values);
+            let var = sd * sd;
             *turn_on = Some(turn_on.map_or(var, |t| t * t + var).sqrt());
             return (
                 vec![Process::WhiteNoise { sigma2: var }],
