@@ -13,16 +13,24 @@ Exit codes:
   1  the pipeline file has mistakes (each is shown with its file, line and column)
   2  command-line usage error, or the pipeline file cannot be read
   3  an input data file is missing, unreadable or fails a check (file, line and column shown)
-  4  an output file could not be written, or the report could not be rendered
-  5  an analysis could not run on the data (the channel and the reason are shown)";
+  4  an output file, the cache or the lock file could not be written, or the report could
+     not be rendered
+  5  an analysis could not run on the data (the channel and the reason are shown)
+  6  `report`: results it needs are missing or stale in the cache (the stages are named)
+
+`status` exits 1 when any stage is stale or missing.";
 
 /// driftlab: inertial sensor error models and INS/GNSS outage performance from one TOML
 /// pipeline.
 ///
-/// A pipeline file declares IMU units and their sources: static logs for stochastic
-/// characterisation (files with declared columns and units, or a seeded `simulate` block),
-/// drive logs, GNSS and reference positions. `driftlab check` validates it; `driftlab run`
-/// ingests or simulates every source, checks it and writes a summary into the output folder.
+/// A pipeline file declares IMU units and their sources (static logs for stochastic
+/// characterisation, drive logs, GNSS and reference positions: files with declared columns
+/// and units, or seeded simulations), the analyses, the model set, the filter variants, the
+/// outages and the report. `driftlab check` validates it; `driftlab run` plans its stages
+/// (calibrate, ingest, characterise, select, evaluate, joint, compare, navigate, report),
+/// runs those whose inputs or parameters changed and takes the others from the cache
+/// (`.driftlab-cache/` beside the pipeline; `<stem>.lock` records what ran).
+/// `status`, `explain` and `dag` show the stages without running them.
 #[derive(Debug, Parser)]
 #[command(name = "driftlab", version, after_long_help = EXIT_CODES)]
 pub struct Cli {
@@ -48,13 +56,20 @@ pub enum Command {
         #[command(flatten)]
         source: SourceArgs,
     },
-    /// Ingest or simulate every source of a pipeline and write the ingestion summary.
+    /// Run the stages of a pipeline whose results are not cached, and write the outputs.
     ///
     /// Without PIPELINE, runs the embedded demo pipeline (simulated sources only, no data
-    /// needed), with outputs under ./out/demo. Writes `summary.json` and `summary.txt` into
-    /// the pipeline's output folder (atomically: a run that is interrupted leaves the previous
-    /// summary intact).
-    /// Example: `driftlab run pipelines/demo.toml`
+    /// needed), with outputs under ./out/demo. A stage runs when its key — its kind and
+    /// algorithm version, resolved parameters, the content of the files it reads and the
+    /// keys of the stages it reads — has no result in the cache; everything else comes
+    /// from the cache, so a second run with nothing changed executes nothing. Every output is
+    /// written atomically, and a run killed at any point leaves the cache valid: the next
+    /// run redoes only the unfinished stages.
+    ///
+    /// Stage patterns (for --only, --force): an id (`select/imu1`), a kind (`navigate`), or
+    /// a `*` wildcard (`navigate/*/extended`); `driftlab dag PIPELINE` lists the ids.
+    /// Examples: `driftlab run pipelines/demo.toml`,
+    /// `driftlab run p.toml --only select/imu1 --dry-run`, `driftlab run p.toml --force report`
     #[command(after_long_help = EXIT_CODES)]
     Run {
         /// The pipeline file (TOML); the embedded demo when omitted.
@@ -64,7 +79,118 @@ pub enum Command {
         output: Option<PathBuf>,
         #[command(flatten)]
         source: SourceArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+        /// Run only the stages matching PATTERN (and those they read), no summary.
+        #[arg(long, value_name = "PATTERN")]
+        only: Vec<String>,
+        /// Execute the stages matching PATTERN even when their result is cached.
+        #[arg(long, value_name = "PATTERN")]
+        force: Vec<String>,
+        /// Execute every stage even when cached.
+        #[arg(long)]
+        force_all: bool,
+        /// Show which stages would run and why, then stop (like `snakemake -n`).
+        #[arg(short = 'n', long)]
+        dry_run: bool,
+        /// Threads for stages and their numerics (default: every core). Results do not
+        /// depend on it.
+        #[arg(short, long, value_name = "N")]
+        jobs: Option<usize>,
+        /// After a failed stage, go on with every stage that does not read it.
+        #[arg(short, long)]
+        keep_going: bool,
     },
+    /// Say which stages are fresh, stale or missing, with one reason each; run nothing.
+    ///
+    /// Exits 1 when any stage is stale or missing, so `driftlab status p.toml || driftlab
+    /// run p.toml` works in scripts.
+    #[command(after_long_help = EXIT_CODES)]
+    Status {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        #[command(flatten)]
+        source: SourceArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Show a stage's cache key: its parameters, its inputs with their hashes, and what
+    /// changed since the lock file.
+    ///
+    /// Example: `driftlab explain pipelines/adis16405.toml select/imu1`
+    #[command(after_long_help = EXIT_CODES)]
+    Explain {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        /// A stage id, kind or `*` pattern.
+        stage: String,
+        #[command(flatten)]
+        source: SourceArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// List the stages with what each reads (indented by depth), or a Graphviz graph.
+    ///
+    /// Example: `driftlab dag pipelines/demo.toml --dot | dot -Tsvg > dag.svg`
+    #[command(after_long_help = EXIT_CODES)]
+    Dag {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        /// Print a Graphviz `digraph` instead of text.
+        #[arg(long)]
+        dot: bool,
+        #[command(flatten)]
+        source: SourceArgs,
+    },
+    /// Remove from the cache everything the pipelines' lock files do not name.
+    ///
+    /// The cache is that of the first PIPELINE (or --cache); pass every pipeline that
+    /// shares it. Without PIPELINE: the embedded demo's cache in the current folder.
+    #[command(after_long_help = EXIT_CODES)]
+    Gc {
+        /// The pipelines whose results to keep.
+        pipelines: Vec<PathBuf>,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Render the report from cached results only (nothing else is computed).
+    ///
+    /// Says which stages are missing or stale if the cache cannot supply every result the
+    /// report needs (exit 6). Works also for a pipeline without `[report]` (default options).
+    /// Example: `driftlab report pipelines/adis16405.toml --format html`
+    #[command(after_long_help = EXIT_CODES)]
+    Report {
+        /// The pipeline file (TOML); the embedded demo when omitted.
+        pipeline: Option<PathBuf>,
+        /// Formats to render, comma-separated: html, pdf (default: the pipeline's).
+        #[arg(long, value_name = "LIST", value_delimiter = ',')]
+        format: Vec<String>,
+        /// Write outputs here instead of the pipeline's `output` folder.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        #[command(flatten)]
+        source: SourceArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+}
+
+/// Where the cache is.
+#[derive(Debug, clap::Args)]
+pub struct CacheArgs {
+    /// Use the cache folder DIR (and keep the lock file in it) instead of `.driftlab-cache/`
+    /// and `<stem>.lock` beside the pipeline. DRIFTLAB_CACHE does the same; this flag wins.
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+}
+
+impl CacheArgs {
+    /// The cache folder asked for, if any.
+    pub fn dir(&self) -> Option<PathBuf> {
+        self.cache
+            .clone()
+            .or_else(|| std::env::var_os("DRIFTLAB_CACHE").map(PathBuf::from))
+    }
 }
 
 /// What the command line changes in the pipeline file.

@@ -17,6 +17,7 @@ pub mod cache;
 pub mod calibration;
 pub mod cli;
 pub mod config;
+pub mod engine;
 pub mod imu_log;
 pub mod io;
 pub mod nav;
@@ -25,6 +26,7 @@ pub mod report;
 pub mod run;
 pub mod sim;
 pub mod stages;
+pub mod static_str;
 pub mod stochastic;
 #[cfg(test)]
 mod test_data;

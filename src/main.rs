@@ -1,11 +1,16 @@
 //! The `driftlab` binary: parse the command line, call the library, render errors.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use driftlab::cli::{Cli, Command};
-use driftlab::config::{self, ConfigError};
-use driftlab::run::{RunError, run_pipeline};
+use driftlab::cache::PipelineLock;
+use driftlab::cli::{Cli, Command, SourceArgs};
+use driftlab::config::pipeline::{ReportFormat, ReportSpec};
+use driftlab::config::{self, ConfigError, Pipeline};
+use driftlab::engine::inspect::{self, State};
+use driftlab::engine::{self, EngineError, Locations, RunOptions};
+use driftlab::run::RunError;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -14,14 +19,17 @@ fn main() -> ExitCode {
         Command::Check { pipeline, source } => match config::load(&pipeline, &source.options()) {
             Ok(p) => {
                 let sources: usize = p.units.iter().map(|u| u.source_count()).sum();
+                let stages = engine::plan::Plan::new(&p).stages.len();
                 println!(
-                    "{}: valid — pipeline `{}`, {} unit{}, {} source{}",
+                    "{}: valid — pipeline `{}`, {} unit{}, {} source{}, {} stage{}",
                     pipeline.display(),
                     p.name,
                     p.units.len(),
                     plural(p.units.len()),
                     sources,
-                    plural(sources)
+                    plural(sources),
+                    stages,
+                    plural(stages)
                 );
                 ExitCode::SUCCESS
             }
@@ -31,48 +39,226 @@ fn main() -> ExitCode {
             pipeline,
             output,
             source,
+            cache,
+            only,
+            force,
+            force_all,
+            dry_run,
+            jobs,
+            keep_going,
         } => {
-            let options = source.options();
-            let loaded = match &pipeline {
-                Some(path) => config::load(path, &options),
-                None => config::parse(
-                    config::EMBEDDED_DEMO,
-                    "<embedded demo pipeline>",
-                    std::path::Path::new("."),
-                    &options,
-                ),
-            };
-            let mut p = match loaded {
+            let p = match load(pipeline.as_deref(), &source, output) {
                 Ok(p) => p,
-                Err(e) => return config_failure(e),
+                Err(code) => return code,
             };
-            if let Some(dir) = output {
-                p.output = dir;
+            let at = Locations::new(pipeline.as_deref(), cache.dir());
+            let opts = RunOptions {
+                only,
+                force,
+                force_all,
+                dry_run,
+                jobs,
+                keep_going,
+                cached_inputs_only: false,
+            };
+            run(&p, &at, &opts)
+        }
+        Command::Report {
+            pipeline,
+            format,
+            output,
+            source,
+            cache,
+        } => {
+            let mut p = match load(pipeline.as_deref(), &source, output) {
+                Ok(p) => p,
+                Err(code) => return code,
+            };
+            let spec = p.report.get_or_insert_with(|| ReportSpec {
+                title: None,
+                formats: vec![ReportFormat::Html, ReportFormat::Pdf],
+                templates: None,
+            });
+            if !format.is_empty() {
+                let mut formats = Vec::new();
+                for f in &format {
+                    match f.trim() {
+                        "html" => formats.push(ReportFormat::Html),
+                        "pdf" => formats.push(ReportFormat::Pdf),
+                        other => {
+                            eprintln!(
+                                "error: unknown report format `{other}` (allowed: html, pdf)"
+                            );
+                            return ExitCode::from(2);
+                        }
+                    }
+                }
+                spec.formats = formats;
             }
-            match run_pipeline(&p) {
-                Ok(summary) => {
-                    print!("{}", summary.text);
+            let at = Locations::new(pipeline.as_deref(), cache.dir());
+            let opts = RunOptions {
+                only: vec!["report".into()],
+                cached_inputs_only: true,
+                ..RunOptions::default()
+            };
+            run(&p, &at, &opts)
+        }
+        Command::Status {
+            pipeline,
+            source,
+            cache,
+        } => {
+            let p = match load(Some(&pipeline), &source, None) {
+                Ok(p) => p,
+                Err(code) => return code,
+            };
+            let at = Locations::new(Some(&pipeline), cache.dir());
+            match inspect::status(&p, &at) {
+                Ok(rows) => {
+                    print!("{}", inspect::status_text(&rows));
+                    if rows.iter().all(|r| r.state == State::Fresh) {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::from(1)
+                    }
+                }
+                Err(e) => engine_failure(e),
+            }
+        }
+        Command::Explain {
+            pipeline,
+            stage,
+            source,
+            cache,
+        } => {
+            let p = match load(Some(&pipeline), &source, None) {
+                Ok(p) => p,
+                Err(code) => return code,
+            };
+            let at = Locations::new(Some(&pipeline), cache.dir());
+            match inspect::explain(&p, &at, &stage) {
+                Ok(t) => {
+                    print!("{t}");
                     ExitCode::SUCCESS
                 }
-                Err(e) => {
-                    let code = match &e {
-                        RunError::Input(_) => 3,
-                        RunError::Analysis(_)
-                        | RunError::Calibration { .. }
-                        | RunError::Selection { .. }
-                        | RunError::Evaluation { .. }
-                        | RunError::Joint(_)
-                        | RunError::Navigation { .. } => 5,
-                        RunError::Output { .. }
-                        | RunError::ReportBuild(_)
-                        | RunError::ReportRender(_) => 4,
-                    };
-                    eprintln!("{:?}", miette::Report::new(e));
-                    ExitCode::from(code)
+                Err(e) => engine_failure(e),
+            }
+        }
+        Command::Dag {
+            pipeline,
+            dot,
+            source,
+        } => match load(Some(&pipeline), &source, None) {
+            Ok(p) => {
+                print!("{}", inspect::dag(&p, dot));
+                ExitCode::SUCCESS
+            }
+            Err(code) => code,
+        },
+        Command::Gc { pipelines, cache } => {
+            let first = pipelines.first().map(PathBuf::as_path);
+            let dir = Locations::new(first, cache.dir()).cache;
+            let mut locks = Vec::new();
+            let paths: Vec<PathBuf> = if pipelines.is_empty() {
+                vec![Locations::new(None, cache.dir()).lock]
+            } else {
+                pipelines
+                    .iter()
+                    .map(|p| Locations::new(Some(p), cache.dir()).lock)
+                    .collect()
+            };
+            for path in paths {
+                match PipelineLock::read(&path) {
+                    Ok(Some(l)) => locks.push(l),
+                    Ok(None) => eprintln!(
+                        "note: no lock file {}: nothing of that pipeline is kept",
+                        path.display()
+                    ),
+                    Err(e) => return engine_failure(e.into()),
                 }
+            }
+            match inspect::gc(&dir, &locks) {
+                Ok(r) => {
+                    println!("{}: {r}", dir.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => engine_failure(e),
             }
         }
     }
+}
+
+/// Load the pipeline (the embedded demo without a path), with the output folder override.
+fn load(
+    pipeline: Option<&Path>,
+    source: &SourceArgs,
+    output: Option<PathBuf>,
+) -> Result<Pipeline, ExitCode> {
+    let options = source.options();
+    let loaded = match pipeline {
+        Some(path) => config::load(path, &options),
+        None => config::parse(
+            config::EMBEDDED_DEMO,
+            "<embedded demo pipeline>",
+            Path::new("."),
+            &options,
+        ),
+    };
+    let mut p = loaded.map_err(config_failure)?;
+    if let Some(dir) = output {
+        p.output = dir;
+    }
+    Ok(p)
+}
+
+/// Run the engine and render its outcome: the summary on stdout, progress and failures on
+/// stderr.
+fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> ExitCode {
+    let outcome = match engine::run(p, at, opts) {
+        Ok(o) => o,
+        Err(e) => return engine_failure(e),
+    };
+    if let Some(s) = &outcome.summary {
+        print!("{}", s.text);
+    }
+    eprint!("{}", outcome.report);
+    let Some((_, first)) = outcome.errors.first() else {
+        return ExitCode::SUCCESS;
+    };
+    let code = run_code(first);
+    for (stage, e) in outcome.errors {
+        eprintln!("stage {stage} failed:");
+        eprintln!("{:?}", miette::Report::new(e));
+    }
+    ExitCode::from(code)
+}
+
+fn run_code(e: &RunError) -> u8 {
+    match e {
+        RunError::Input(_) => 3,
+        RunError::Analysis(_)
+        | RunError::Calibration { .. }
+        | RunError::Selection { .. }
+        | RunError::Evaluation { .. }
+        | RunError::Joint(_)
+        | RunError::Navigation { .. } => 5,
+        RunError::Output { .. }
+        | RunError::ReportBuild(_)
+        | RunError::ReportRender(_)
+        | RunError::Cache(_)
+        | RunError::Result(_) => 4,
+    }
+}
+
+fn engine_failure(e: EngineError) -> ExitCode {
+    let code = match &e {
+        EngineError::Cache(_) => 4,
+        EngineError::UnknownStage { .. } => 2,
+        EngineError::NotCached { .. } => 6,
+        EngineError::Run(r) => run_code(r),
+    };
+    eprintln!("{:?}", miette::Report::new(e));
+    ExitCode::from(code)
 }
 
 fn plural(n: usize) -> &'static str {

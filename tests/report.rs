@@ -284,6 +284,12 @@ fn redact(v: &mut serde_json::Value) {
     v["run"]["tool_version"] = "[version]".into();
     v["provenance"]["pipeline_file"] = "[path]".into();
     v["provenance"]["command"] = "[command]".into();
+    // Cache keys: one 64-hex-digit blake3 per stage the report read.
+    for (_, key) in v["provenance"]["cache_keys"].as_object_mut().unwrap() {
+        let hex = key.as_str().unwrap();
+        assert!(hex.len() == 64 && hex.bytes().all(|b| b.is_ascii_hexdigit()));
+        *key = "[key]".into();
+    }
     for s in v["sections"].as_array_mut().unwrap() {
         for b in s["blocks"].as_array_mut().unwrap() {
             if b["kind"] == "figure" {

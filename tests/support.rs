@@ -22,12 +22,15 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     }
 }
 
-/// Run `driftlab` with arguments in `dir`.
+/// Run `driftlab` with arguments in `dir`, with a cache of its own (removed afterwards)
+/// unless the arguments name one with `--cache`.
 pub fn driftlab(dir: &Path, args: &[&str]) -> Output {
+    let cache = tempfile::tempdir().unwrap();
     std::process::Command::new(env!("CARGO_BIN_EXE_driftlab"))
         .args(args)
         .current_dir(dir)
         .env("NO_COLOR", "1")
+        .env("DRIFTLAB_CACHE", cache.path())
         .env_remove("RUST_LOG")
         .output()
         .expect("the driftlab binary runs")

@@ -32,6 +32,12 @@ pub struct PipelineLock {
     pub format: u32,
     /// driftlab version of the run that wrote the file.
     pub tool_version: String,
+    /// blake3 of the pipeline file's text the run read.
+    #[serde(default)]
+    pub pipeline_blake3: String,
+    /// The `--set` overrides of that run.
+    #[serde(default)]
+    pub overrides: Vec<String>,
     /// Stage instance id (`characterise/imu1`) → entry.
     #[serde(default)]
     pub stages: BTreeMap<String, LockEntry>,
@@ -99,6 +105,8 @@ impl Default for PipelineLock {
         PipelineLock {
             format: LOCK_FORMAT,
             tool_version: super::TOOL_VERSION.to_owned(),
+            pipeline_blake3: String::new(),
+            overrides: Vec::new(),
             stages: BTreeMap::new(),
         }
     }

@@ -136,7 +136,7 @@ fn glob_files(data_dir: &Path, pattern: &str) -> Vec<(String, String)> {
 }
 
 /// Whether `name` matches `pattern`, where `*` matches any run of characters and `?` one.
-fn wildcard_match(pattern: &str, name: &str) -> bool {
+pub(crate) fn wildcard_match(pattern: &str, name: &str) -> bool {
     let (p, n): (Vec<char>, Vec<char>) = (pattern.chars().collect(), name.chars().collect());
     // Greedy matching with backtracking to the last `*`: linear in practice.
     let (mut i, mut j) = (0, 0);

@@ -32,7 +32,7 @@ pub const STATIC_MIN_SAMPLES: usize = 256;
 pub const DYNAMIC_MIN_SAMPLES: usize = 2;
 
 /// A validated pipeline file.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct Pipeline {
     /// Where the pipeline came from (a path, or `<embedded demo>`).
     pub source_name: String,
@@ -59,7 +59,7 @@ pub struct Pipeline {
 }
 
 /// The report `driftlab run` renders at its end (`[report]`).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct ReportSpec {
     /// `None`: the pipeline's title.
     pub title: Option<String>,
@@ -70,7 +70,7 @@ pub struct ReportSpec {
 }
 
 /// A rendered document.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum ReportFormat {
     /// `report.html`: one self-contained page.
     Html,
@@ -79,7 +79,7 @@ pub enum ReportFormat {
 }
 
 /// One IMU unit and its sources.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct UnitSpec {
     pub id: String,
     pub label: Option<String>,
@@ -104,7 +104,7 @@ pub struct DeclaredUnit {
 }
 
 /// An IMU log source.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub enum ImuSource {
     /// A file with declared columns.
     File {
@@ -181,7 +181,7 @@ pub struct AnalysisSpec {
 }
 
 /// One recorded calibration window: in the calibration log, or in a file of its own.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct CalibrationWindow {
     pub orientation: Orientation,
     /// Table rate about the positive spin axis [rad/s]; 0 for a static position.
@@ -193,7 +193,7 @@ pub struct CalibrationWindow {
 }
 
 /// The static gyro-bias window and what is known of its attitude.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct StaticGyroWindow {
     pub window: CalibrationWindow,
     /// Heading [rad] when known (full Earth-rate removal), else only the vertical part.
@@ -201,7 +201,7 @@ pub struct StaticGyroWindow {
 }
 
 /// Where the calibration windows come from.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub enum CalibrationSource {
     /// A recorded log (and per-window files) with declared windows.
     File {
@@ -215,7 +215,7 @@ pub enum CalibrationSource {
 }
 
 /// The calibration of one unit (`[unit.calibration]`).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct CalibrationSpec {
     /// Local gravity [m/s²].
     pub gravity_m_s2: f64,
@@ -230,7 +230,7 @@ pub struct CalibrationSpec {
 }
 
 /// The GMWM over a model set and the WIC selection (`[models]`).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct ModelsSpec {
     pub set: ModelSet,
     pub options: SelectionOptions,
@@ -249,7 +249,7 @@ pub struct GivenModel {
 }
 
 /// Mounting and initialisation of one unit's navigation (`[unit.nav]`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct UnitNavSpec {
     /// GNSS antenna in body FRD relative to the IMU [m].
     pub lever_arm_b_m: [f64; 3],
@@ -281,7 +281,7 @@ impl Default for UnitNavSpec {
 }
 
 /// A start given in the pipeline.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct InitialState {
     /// Time of the start on the IMU log's time base [s].
     pub time_s: f64,
@@ -304,7 +304,7 @@ pub enum NoCorrelationPolicy {
 }
 
 /// Where a filter variant's sensor models come from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum FilterErrors {
     /// One ACF-fitted first-order GM (plus the lag-0 white noise) per channel.
     Acf(NoCorrelationPolicy),
@@ -317,7 +317,7 @@ pub enum FilterErrors {
 }
 
 /// One `[filter.<name>]`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FilterSpec {
     pub name: String,
     pub errors: FilterErrors,
@@ -330,7 +330,7 @@ pub struct FilterSpec {
 }
 
 /// How outages are placed.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum OutagePlan {
     /// No outage.
     None,
@@ -341,7 +341,7 @@ pub enum OutagePlan {
 }
 
 /// A simulated drive (`[trajectory]`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SimulatedDrive {
     pub trajectory: TrajectorySpec,
     /// IMU rate [Hz].
@@ -354,7 +354,7 @@ pub struct SimulatedDrive {
 }
 
 /// What a drive's IMU log is.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum DriveSource {
     /// The unit's `[unit.dynamic]` log with its `[unit.gnss]` (and `[unit.reference]`).
     Recorded,
@@ -365,7 +365,7 @@ pub enum DriveSource {
 }
 
 /// One drive every filter variant runs on.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DriveSpec {
     /// The unit (its id names the drive and is the default model source).
     pub unit: String,
@@ -373,7 +373,7 @@ pub struct DriveSpec {
 }
 
 /// Navigation: drives, filter variants and outages.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NavigationSpec {
     pub drives: Vec<DriveSpec>,
     pub simulated: Option<SimulatedDrive>,

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::imu_log::{Axis, Channel, ChannelId, ImuLog, Sensor, Timebase};
 use crate::io::error::IoError;
@@ -18,7 +18,7 @@ const SECONDS_PER_WEEK: f64 = 604_800.0;
 pub const GAP_FACTOR: f64 = 1.5;
 
 /// Where the sample times come from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum TimeSpec {
     /// No time column: uniform sampling at the declared rate.
     Rate { rate_hz: f64 },
@@ -29,7 +29,7 @@ pub enum TimeSpec {
 }
 
 /// The columns of one sensor and how to turn them into SI rates.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SensorColumns {
     /// (axis, column name) pairs; any subset of x, y, z.
     pub columns: Vec<(Axis, String)>,
@@ -40,7 +40,7 @@ pub struct SensorColumns {
 }
 
 /// What to do with rows whose sensor values repeat the previous row exactly.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum DuplicatePolicy {
     /// Keep them (they are counted and reported). Quantised static logs repeat by chance.
@@ -52,7 +52,7 @@ pub enum DuplicatePolicy {
 }
 
 /// What to do with NaN or infinite values.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NonFinitePolicy {
     /// Remove the rows that hold them (counted).
@@ -62,7 +62,7 @@ pub enum NonFinitePolicy {
 }
 
 /// What to do with intervals longer than [`GAP_FACTOR`] sampling intervals.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GapPolicy {
     /// Keep the samples; gaps are counted and reported.
@@ -72,7 +72,7 @@ pub enum GapPolicy {
 }
 
 /// Checks and repairs applied while ingesting.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IngestPolicy {
     pub duplicates: DuplicatePolicy,
     pub nonfinite: NonFinitePolicy,
@@ -82,7 +82,7 @@ pub struct IngestPolicy {
 }
 
 /// Everything needed to read one IMU file.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ImuFileSpec {
     pub path: PathBuf,
     pub time: TimeSpec,
@@ -98,7 +98,7 @@ pub struct ImuFileSpec {
 }
 
 /// What ingestion found and repaired; part of every run summary.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IngestReport {
     pub path: PathBuf,
     pub rows_read: usize,

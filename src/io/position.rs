@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::io::error::IoError;
 use crate::io::imu::TimeSpec;
@@ -14,7 +14,7 @@ use crate::position_log::{Fix, PositionLog};
 const SECONDS_PER_WEEK: f64 = 604_800.0;
 
 /// Column names of a north/east/vertical triple; `up_is_positive` flips the third.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NedColumns {
     pub north: String,
     pub east: String,
@@ -30,7 +30,7 @@ impl NedColumns {
 }
 
 /// A CSV position log with declared columns (degrees, metres, m/s).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PositionCsvSpec {
     pub time: TimeSpec,
     pub lat_deg: String,
@@ -43,7 +43,7 @@ pub struct PositionCsvSpec {
 }
 
 /// How to read a position log.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum PositionFormat {
     /// An RTKLIB solution file.
     RtklibPos,
@@ -52,7 +52,7 @@ pub enum PositionFormat {
 }
 
 /// Everything needed to read one position log.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PositionFileSpec {
     pub path: PathBuf,
     pub format: PositionFormat,
@@ -64,7 +64,7 @@ pub struct PositionFileSpec {
 }
 
 /// What reading a position log found.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PositionReport {
     pub path: PathBuf,
     pub epochs_read: usize,

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::imu_log::ChannelId;
 use crate::imu_log::Sensor;
@@ -16,7 +16,7 @@ use crate::stochastic::wavelet::{WaveletVariance, WvKind, eta3_dof};
 const VALUE_COLUMNS: [&str; 3] = ["variance", "ci_low", "ci_high"];
 
 /// A WV table and how to read it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WvFileSpec {
     pub path: PathBuf,
     /// Sampling interval of the series the WV was computed from [s].

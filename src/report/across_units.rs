@@ -10,6 +10,10 @@ use crate::io::artefact::{CsvTable, num};
 use crate::report::units::physical_display;
 use crate::stages::select::ModelSelection;
 
+/// The version of the comparison across units (the `compare` stage); bump it when its
+/// tables change.
+pub const VERSION: u32 = 1;
+
 /// The selections to compare: (unit id, selection); the joint fit under the id `joint`.
 pub type Selections<'a> = [(&'a str, &'a ModelSelection)];
 

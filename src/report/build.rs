@@ -14,6 +14,10 @@ use crate::stages::calibrate::CalibrationResult;
 use crate::stages::characterise::ChannelResult;
 use crate::stages::select::ModelSelection;
 
+/// The version of the report (the `report` stage): bump it when the report's content
+/// changes.
+pub const VERSION: u32 = 1;
+
 /// Why the report could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {

@@ -9,7 +9,8 @@ use std::fmt::Write as _;
 use crate::io::artefact::{CsvTable, num, opt};
 use crate::nav::error_model::StateKind;
 use crate::nav::outage::{OutageReport, Stats};
-use crate::stages::navigate::{DriveRun, VariantRun};
+use crate::run::{DriveSummary, VariantSummary};
+use crate::stages::navigate::VariantRun;
 
 /// Picks one statistic over the outages.
 type StatPick = fn(&Stats) -> f64;
@@ -170,12 +171,12 @@ pub fn drift_table(r: &OutageReport) -> CsvTable {
 /// after the first filter epoch], length and distance, and each variant's maximum horizontal
 /// error [m]; then rows `rms`, `mean`, `max` of those maxima and `percent_of_distance`
 /// (Σ max / Σ distance × 100).
-pub fn comparison_table(run: &DriveRun) -> CsvTable {
+pub fn comparison_table(run: &DriveSummary) -> CsvTable {
     let mut header: Vec<String> = ["outage", "start_s", "length_s", "distance_m"]
         .map(str::to_owned)
         .to_vec();
     for v in &run.variants {
-        header.push(format!("{}_max_horizontal_m", v.model.name));
+        header.push(format!("{}_max_horizontal_m", v.name));
     }
     let mut t = CsvTable::with_columns(header);
     let t0 = run.start.time_s;
@@ -195,7 +196,7 @@ pub fn comparison_table(run: &DriveRun) -> CsvTable {
         row.extend(
             run.variants
                 .iter()
-                .map(|v| num(get(&v.report.summary.max_horizontal))),
+                .map(|v| num(get(&v.summary.max_horizontal))),
         );
         t.push(row);
     }
@@ -205,12 +206,12 @@ pub fn comparison_table(run: &DriveRun) -> CsvTable {
         String::new(),
         run.variants
             .first()
-            .map_or(String::new(), |v| num(v.report.summary.total_distance_m)),
+            .map_or(String::new(), |v| num(v.summary.total_distance_m)),
     ];
     row.extend(
         run.variants
             .iter()
-            .map(|v| num(v.report.summary.relative_horizontal_percent)),
+            .map(|v| num(v.summary.relative_horizontal_percent)),
     );
     t.push(row);
     t
@@ -218,8 +219,8 @@ pub fn comparison_table(run: &DriveRun) -> CsvTable {
 
 /// Outage `i`'s distance travelled [m] and each variant's maximum horizontal error [m]
 /// (`None` where the outage could not be evaluated).
-fn outage_maxima(run: &DriveRun, i: usize) -> (f64, Vec<Option<f64>>) {
-    let metric = |v: &VariantRun| v.report.outages.iter().find(|o| o.index == i).copied();
+fn outage_maxima(run: &DriveSummary, i: usize) -> (f64, Vec<Option<f64>>) {
+    let metric = |v: &VariantSummary| v.outages.iter().find(|o| o.index == i).copied();
     let distance = run
         .variants
         .iter()
@@ -235,7 +236,8 @@ fn outage_maxima(run: &DriveRun, i: usize) -> (f64, Vec<Option<f64>>) {
 
 /// The text block of one drive: start, variants (states, origin, notes, run time) and the
 /// per-outage comparison.
-pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
+pub fn text(run: &DriveSummary) -> String {
+    let (drive, source) = (&run.drive, &run.source);
     let mut t = String::new();
     let s = &run.start;
     let _ = writeln!(t, "\nnavigation: drive `{drive}` ({source})");
@@ -257,15 +259,12 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
         let _ = writeln!(
             t,
             "  filter `{}`: {} states, {}; filter run {:.3} s",
-            v.model.name,
-            v.model.model.n_states(),
-            v.model.origin,
-            v.filter_s
+            v.name, v.states, v.origin, v.filter_s
         );
-        for n in &v.model.notes {
+        for n in &v.notes {
             let _ = writeln!(t, "    note: {n}");
         }
-        if let Some(c) = &v.report.consistency_outages {
+        if let Some(c) = &v.consistency_outages {
             let _ = writeln!(
                 t,
                 "    consistency in outages: {:.1} % of epochs inside 3σ on all axes, NEES inside its {:.0} % band on {:.1} % (mean NEES {:.2})",
@@ -282,7 +281,7 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
     }
     let _ = write!(t, "  outage  start [s]  length [s]  distance [m]");
     for v in &run.variants {
-        let _ = write!(t, "  {:>14}", format!("{} [m]", v.model.name));
+        let _ = write!(t, "  {:>14}", format!("{} [m]", v.name));
     }
     let _ = writeln!(t, "   (max horizontal error)");
     for (i, w) in run.windows.iter().enumerate() {
@@ -310,17 +309,13 @@ pub fn text(drive: &str, source: &str, run: &DriveRun) -> String {
     for (name, get) in SUMMARY_STATS {
         let _ = write!(t, "  {:>43}", format!("{name} [m]"));
         for v in &run.variants {
-            let _ = write!(t, "  {:>14.2}", get(&v.report.summary.max_horizontal));
+            let _ = write!(t, "  {:>14.2}", get(&v.summary.max_horizontal));
         }
         let _ = writeln!(t);
     }
     let _ = write!(t, "  {:>43}", "% of distance");
     for v in &run.variants {
-        let _ = write!(
-            t,
-            "  {:>14.3}",
-            v.report.summary.relative_horizontal_percent
-        );
+        let _ = write!(t, "  {:>14.3}", v.summary.relative_horizontal_percent);
     }
     let _ = writeln!(t);
     t

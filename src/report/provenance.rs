@@ -17,7 +17,7 @@ pub struct ProvenanceError {
 }
 
 /// Every data file the pipeline reads: (unit, role, path), in pipeline order.
-fn input_files(p: &Pipeline) -> Vec<(String, &'static str, PathBuf)> {
+pub(crate) fn input_files(p: &Pipeline) -> Vec<(String, &'static str, PathBuf)> {
     let mut out = Vec::new();
     for u in &p.units {
         let mut add = |role, path: &Path| out.push((u.id.clone(), role, path.to_path_buf()));

@@ -1,27 +1,33 @@
-//! Navigation across units: every drive of the pipeline (a unit's recorded dynamic log, or
-//! the simulated `[trajectory]`) with every filter variant, whose models may come from
-//! another unit's results. Writes per (drive, variant) `solution.csv`, `outages.csv` and `drift.csv`, per
-//! drive the variant comparison `navigation.csv`, and `navigation.json` for all drives.
+//! Navigation: one stage per drive (a unit's recorded dynamic log, or the simulated
+//! `[trajectory]`) and filter variant, whose models may come from another unit's results.
+//! Writes per (drive, variant) `solution.csv`, `outages.csv` and `drift.csv`; the run summary
+//! adds per drive the variant comparison `navigation.csv`, and `navigation.json`.
 
-use serde::Serialize;
+use std::sync::Arc;
 
-use super::RunError;
-use super::unit::{Artefact, UnitResults};
-use crate::config::Pipeline;
+use serde::{Deserialize, Serialize};
+
+use super::unit::imu_log;
+use super::{Ctx, RunError};
 use crate::config::pipeline::{
-    DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan, UnitSpec,
+    DriveSource, DriveSpec, FilterErrors, ImuSource, NavigationSpec, OutagePlan,
 };
+use crate::engine::outputs::Outputs;
+use crate::engine::plan::{Role, Subject};
+use crate::io::position::{PositionFileSpec, read_positions};
 use crate::nav::outage::{
     Alignment, Consistency, DriftCurve, OutageMetrics, OutageSummary, OutageWindow, Reference,
 };
 use crate::report::navigation as report;
+use crate::stages::characterise::ChannelResult;
 use crate::stages::navigate::{
-    DriveData, DriveRun, ModelSource, NavigateError, StartReport, VariantModel, build_model,
-    navigate, simulated_drive,
+    DriveData, ModelSource, NavigateError, StartReport, build_model, navigate as navigate_drive,
+    simulated_drive,
 };
+use crate::stages::select::ModelSelection;
 
 /// One variant on one drive, as summarised.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct VariantSummary {
     pub name: String,
     pub states: usize,
@@ -38,7 +44,7 @@ pub struct VariantSummary {
 }
 
 /// One drive, as summarised.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DriveSummary {
     /// The unit the drive belongs to.
     pub drive: String,
@@ -59,83 +65,63 @@ fn fail(drive: &str, source: NavigateError) -> RunError {
     }
 }
 
-/// Run every drive with every variant; `None` when the pipeline does not navigate.
-pub(super) fn run(
-    results: &[UnitResults],
-    p: &Pipeline,
-) -> Result<(Vec<Artefact>, Option<Vec<DriveSummary>>), RunError> {
-    let Some(nav) = &p.navigation else {
-        return Ok((Vec::new(), None));
-    };
-    let mut artefacts = Vec::new();
-    let mut drives = Vec::new();
-    for d in &nav.drives {
-        let (summary, files) = drive(d, nav, results, p)?;
-        artefacts.extend(files);
-        drives.push(summary);
-    }
-    artefacts.push((
-        p.output.join("navigation.json"),
-        serde_json::to_vec_pretty(&drives).expect("navigation serialises"),
-    ));
-    Ok((artefacts, Some(drives)))
+/// What one `navigate/<drive>/<filter>` stage produced: the drive's start and windows (the
+/// same for every variant of the drive) and the variant's results.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(super) struct VariantOutcome {
+    /// How the drive was obtained (see [`DriveSummary::source`]).
+    pub source: String,
+    pub start: StartReport,
+    pub windows: Vec<OutageWindow>,
+    pub variant: VariantSummary,
 }
 
-fn unit<'a>(
-    p: &'a Pipeline,
-    results: &'a [UnitResults],
-    id: &str,
-) -> (&'a UnitSpec, &'a UnitResults) {
-    let spec = p.units.iter().find(|u| u.id == id).expect("validated unit");
-    let res = results
-        .iter()
-        .find(|r| r.id == id)
-        .expect("every unit has results");
-    (spec, res)
-}
-
-/// One drive: its data, its windows, every variant, the artefacts.
-fn drive(
-    d: &DriveSpec,
-    nav: &NavigationSpec,
-    results: &[UnitResults],
-    p: &Pipeline,
-) -> Result<(DriveSummary, Vec<Artefact>), RunError> {
-    let (spec, res) = unit(p, results, &d.unit);
+/// The data of drive `d`: its IMU log with its GNSS and reference, recorded or simulated,
+/// and how it was obtained; built once per run and shared by the drive's variants.
+fn drive_data(ctx: &Ctx<'_>, d: &DriveSpec) -> Result<Arc<(DriveData, String)>, RunError> {
+    let nav = ctx.p.navigation.as_ref().expect("planned with navigation");
+    let spec = ctx.unit(&d.unit);
     let missing = |what: &str| fail(&d.unit, NavigateError::Drive(format!("no {what} log")));
-    let (data, source) = match &d.source {
+    let read = |s: Option<&PositionFileSpec>| -> Result<_, RunError> {
+        Ok(s.map(read_positions).transpose()?.map(|(log, _)| log))
+    };
+    ctx.drives.get_or_try(&d.unit, || match &d.source {
         DriveSource::Recorded => {
-            let gnss = res.gnss.clone().ok_or_else(|| missing("GNSS"))?;
+            let gnss = read(spec.gnss.as_ref())?.ok_or_else(|| missing("GNSS"))?;
             // A reference with attitude is a truth trajectory of the IMU; one without is an
             // antenna track (the reference point is the lever arm); none: the GNSS itself.
-            let reference = match &res.reference {
+            let reference = match read(spec.reference.as_ref())? {
                 Some(r) if r.fixes.iter().all(|f| f.attitude_rad.is_some()) => {
-                    Reference::from_fixes(r, [0.0; 3])
+                    Reference::from_fixes(&r, [0.0; 3])
                 }
-                Some(r) => Reference::from_fixes(r, spec.nav.lever_arm_b_m),
+                Some(r) => Reference::from_fixes(&r, spec.nav.lever_arm_b_m),
                 None => Reference::from_fixes(&gnss, spec.nav.lever_arm_b_m),
             };
+            if spec.dynamic.is_none() {
+                return Err(missing("dynamic IMU"));
+            }
+            let imu = imu_log(ctx, spec, Role::Dynamic)?.0.clone();
             let data = DriveData {
-                imu: res
-                    .dynamic_log
-                    .clone()
-                    .ok_or_else(|| missing("dynamic IMU"))?,
+                imu,
                 gnss,
                 reference,
                 alignment: Alignment::SolutionToReference,
             };
-            (data, "recorded".to_owned())
+            Ok((data, "recorded".to_owned()))
         }
         DriveSource::SimulatedRecordedNoise { noise_unit } => {
-            let (_, noise) = unit(p, results, noise_unit);
-            let log = noise.static_log.as_ref().ok_or_else(|| missing("static"))?;
+            let noise = ctx.unit(noise_unit);
+            if noise.static_log.is_none() {
+                return Err(missing("static"));
+            }
+            let log = imu_log(ctx, noise, Role::Static)?;
             let cfg = nav.simulated.as_ref().expect("validated trajectory");
-            let (data, _) = simulated_drive(cfg, spec.nav.lever_arm_b_m, Some(log), None)
+            let (data, _) = simulated_drive(cfg, spec.nav.lever_arm_b_m, Some(&log.0), None)
                 .map_err(|e| fail(&d.unit, e))?;
-            (
+            Ok((
                 data,
                 format!("simulated with the recorded static noise of `{noise_unit}`"),
-            )
+            ))
         }
         DriveSource::SimulatedModelNoise => {
             let Some(ImuSource::Simulated(models)) = &spec.static_log else {
@@ -144,83 +130,114 @@ fn drive(
             let cfg = nav.simulated.as_ref().expect("validated trajectory");
             let (data, _) = simulated_drive(cfg, spec.nav.lever_arm_b_m, None, Some(models))
                 .map_err(|e| fail(&d.unit, e))?;
-            (data, "simulated from the static models".to_owned())
+            Ok((data, "simulated from the static models".to_owned()))
         }
-    };
-    let windows = windows(&data, nav).map_err(|e| fail(&d.unit, e))?;
-    let variants: Vec<VariantModel> = nav
-        .filters
-        .iter()
-        .map(|f| {
-            let from = f.models_from.as_deref().unwrap_or(&d.unit);
-            let (s, r) = unit(p, results, from);
-            let simulated = match &s.static_log {
-                Some(ImuSource::Simulated(x)) => Some(x),
-                _ => None,
-            };
-            build_model(
-                f,
-                &ModelSource {
-                    unit: from,
-                    characterisation: r.characterisation.as_deref(),
-                    selection: r.selection.as_ref(),
-                    static_log: r.static_log.as_ref(),
-                    simulated,
-                },
-            )
-        })
-        .collect::<Result<_, _>>()
-        .map_err(|e| fail(&d.unit, e))?;
-    let run = navigate(&data, &spec.nav, variants, &windows).map_err(|e| fail(&d.unit, e))?;
-    let dir = p.output.join(&d.unit).join("navigation");
-    let mut files = Vec::new();
-    for v in &run.variants {
-        let vdir = dir.join(&v.model.name);
-        files.push((
-            vdir.join("solution.csv"),
-            report::solution_table(v).to_text().into_bytes(),
-        ));
-        files.push((
-            vdir.join("outages.csv"),
-            report::outages_table(&v.report).to_text().into_bytes(),
-        ));
-        files.push((
-            vdir.join("drift.csv"),
-            report::drift_table(&v.report).to_text().into_bytes(),
-        ));
-    }
-    files.push((
-        dir.join("navigation.csv"),
-        report::comparison_table(&run).to_text().into_bytes(),
-    ));
-    let text = report::text(&d.unit, &source, &run);
-    Ok((summary(d, source, run, text), files))
+    })
 }
 
-fn summary(d: &DriveSpec, source: String, run: DriveRun, text: String) -> DriveSummary {
-    DriveSummary {
-        drive: d.unit.clone(),
-        source,
+/// `navigate/<drive>/<filter>`: one filter variant on one drive, evaluated over the
+/// outages; writes `solution.csv`, `outages.csv` and `drift.csv` under
+/// `<drive>/navigation/<filter>/`.
+pub(super) fn navigate(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outputs, RunError> {
+    let nav = ctx.p.navigation.as_ref().expect("planned with navigation");
+    let d = nav
+        .drives
+        .iter()
+        .find(|d| d.unit == drive)
+        .expect("a planned drive");
+    let f = nav
+        .filters
+        .iter()
+        .find(|f| f.name == filter)
+        .expect("a planned filter");
+    let data = drive_data(ctx, d)?;
+    let (data, source) = (&data.0, &data.1);
+    let windows = windows(data, nav).map_err(|e| fail(drive, e))?;
+    let from = f.models_from.as_deref().unwrap_or(drive);
+    let s = ctx.unit(from);
+    let characterisation: Option<Vec<ChannelResult>> = match f.errors {
+        FilterErrors::Acf(_) => ctx.maybe(&format!("characterise/{from}"))?,
+        _ => None,
+    };
+    let selection: Option<ModelSelection> = match f.errors {
+        FilterErrors::Selected => ctx.maybe(&format!("select/{from}"))?,
+        _ => None,
+    };
+    let static_log = match (&f.errors, &s.static_log) {
+        (FilterErrors::Acf(_), Some(_)) => Some(imu_log(ctx, s, Role::Static)?),
+        _ => None,
+    };
+    let simulated = match &s.static_log {
+        Some(ImuSource::Simulated(x)) => Some(x),
+        _ => None,
+    };
+    let model = build_model(
+        f,
+        &ModelSource {
+            unit: from,
+            characterisation: characterisation.as_deref(),
+            selection: selection.as_ref(),
+            static_log: static_log.as_ref().map(|l| &l.0),
+            simulated,
+        },
+    )
+    .map_err(|e| fail(drive, e))?;
+    let run = navigate_drive(data, &ctx.unit(drive).nav, vec![model], &windows)
+        .map_err(|e| fail(drive, e))?;
+    let v = run.variants.into_iter().next().expect("one variant ran");
+    let dir = format!("{drive}/navigation/{filter}");
+    let files = [
+        ("solution.csv", report::solution_table(&v)),
+        ("outages.csv", report::outages_table(&v.report)),
+        ("drift.csv", report::drift_table(&v.report)),
+    ];
+    let mut out = Outputs::new(&VariantOutcome {
+        source: source.clone(),
         start: run.start,
         windows: run.windows,
-        variants: run
-            .variants
-            .into_iter()
-            .map(|v| VariantSummary {
-                name: v.model.name,
-                states: v.model.model.n_states(),
-                origin: v.model.origin,
-                notes: v.model.notes,
-                filter_s: v.filter_s,
-                outages: v.report.outages,
-                summary: v.report.summary,
-                consistency_outages: v.report.consistency_outages,
-                consistency_all: v.report.consistency_all,
-                curve: v.report.curve,
-            })
-            .collect(),
-        text,
+        variant: VariantSummary {
+            name: v.model.name,
+            states: v.model.model.n_states(),
+            origin: v.model.origin,
+            notes: v.model.notes,
+            filter_s: v.filter_s,
+            outages: v.report.outages,
+            summary: v.report.summary,
+            consistency_outages: v.report.consistency_outages,
+            consistency_all: v.report.consistency_all,
+            curve: v.report.curve,
+        },
+    });
+    for (name, table) in files {
+        out.file(format!("{dir}/{name}"), table.to_text().into_bytes());
     }
+    Ok(out)
+}
+
+/// Every drive with its variants, in plan order, from the navigate stages' results.
+pub(crate) fn drives(ctx: &Ctx<'_>) -> Result<Vec<DriveSummary>, RunError> {
+    let mut drives: Vec<DriveSummary> = Vec::new();
+    for (i, s) in ctx.plan.stages.iter().enumerate() {
+        let Subject::Variant { drive, .. } = &s.subject else {
+            continue;
+        };
+        let o: VariantOutcome = ctx.results.result(i)?;
+        match drives.iter_mut().find(|d| &d.drive == drive) {
+            Some(d) => d.variants.push(o.variant),
+            None => drives.push(DriveSummary {
+                drive: drive.clone(),
+                source: o.source,
+                start: o.start,
+                windows: o.windows,
+                variants: vec![o.variant],
+                text: String::new(),
+            }),
+        }
+    }
+    for d in &mut drives {
+        d.text = report::text(d);
+    }
+    Ok(drives)
 }
 
 /// The absolute outage windows of a drive spanning the overlap of its IMU and GNSS logs;

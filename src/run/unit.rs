@@ -1,265 +1,210 @@
-//! One unit through its stages: calibration, ingestion of its logs (calibrated where asked),
-//! characterisation of its static log and the model selection.
+//! The stages of one unit: calibration, ingestion of each source (calibrated where asked),
+//! characterisation of the static log, the model selection and the models at given
+//! parameters. Files go under `<output>/<unit>/`.
 
-use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use super::{ImuSourceSummary, RunError, UnitSummary};
-use crate::config::Pipeline;
+use super::{Ctx, ImuSourceSummary, LoadedLog, RunError};
 use crate::config::pipeline::{CalibrationSource, ImuSource, ModelsSpec, UnitSpec};
-use crate::imu_log::{ImuLog, Sensor};
+use crate::engine::outputs::Outputs;
+use crate::engine::plan::Role;
+use crate::imu_log::Sensor;
 use crate::io::position::read_positions;
 use crate::io::wv_table::read_wv;
-use crate::position_log::PositionLog;
 use crate::report::{calibration, characterisation, evaluation, selection};
-use crate::stages::calibrate::{self as calibrate_stage, CalibrationResult, calibrate};
-use crate::stages::characterise::{ChannelResult, characterise, kalibr_yaml};
+use crate::stages::calibrate::{self as calibrate_stage, CalibrationResult, calibrate as fit};
+use crate::stages::characterise::{ChannelResult, characterise as analyse, kalibr_yaml};
 use crate::stages::evaluate::evaluate_given;
 use crate::stages::ingest::{channel_stats, load_imu};
-use crate::stages::select::{ModelSelection, axis_inputs, select};
+use crate::stages::select::{axis_inputs, select as rank};
 use crate::stochastic::selection::AxisInput;
 
-/// A file to write: path and bytes.
-pub(super) type Artefact = (PathBuf, Vec<u8>);
-
-/// What one unit produced: its summary, the files to write and the results later stages use.
-pub(super) struct UnitOutcome {
-    pub summary: UnitSummary,
-    pub artefacts: Vec<Artefact>,
-    pub results: UnitResults,
-}
-
-/// The results of one unit that the stages across units and the report read.
-pub(super) struct UnitResults {
-    /// The unit's id.
-    pub id: String,
-    /// Its label, if the pipeline gives one.
-    pub label: Option<String>,
-    /// The calibration, if the unit has one.
-    pub calibration: Option<CalibrationResult>,
-    /// The characterisation of the static log, if the unit has one.
-    pub characterisation: Option<Vec<ChannelResult>>,
-    /// The wavelet variance per axis the GMWM used and the sampling interval [s], if any.
-    pub gmwm_input: Option<(Vec<AxisInput>, f64)>,
-    /// The model selection on the static log, if the pipeline has `[models]`.
-    pub selection: Option<ModelSelection>,
-    /// The (calibrated) static and dynamic logs, kept when the pipeline navigates.
-    pub static_log: Option<ImuLog>,
-    pub dynamic_log: Option<ImuLog>,
-    /// The GNSS and reference logs, kept when the pipeline navigates.
-    pub gnss: Option<PositionLog>,
-    pub reference: Option<PositionLog>,
-}
-
-/// Run one unit's stages.
-pub(super) fn run_unit(u: &UnitSpec, p: &Pipeline) -> Result<UnitOutcome, RunError> {
-    let mut imu = Vec::new();
-    let mut artefacts = Vec::new();
-    let dir = p.output.join(&u.id);
-    let calibration = match &u.calibration {
-        Some(spec) => {
-            let fail = |source| RunError::Calibration {
-                unit: u.id.clone(),
-                source,
-            };
-            let result = calibrate(spec).map_err(fail)?;
-            artefacts.push((
-                dir.join("calibration.json"),
-                serde_json::to_vec_pretty(&result).expect("calibration serialises"),
-            ));
-            artefacts.push((
-                dir.join("calibration.csv"),
-                calibration::table(&result).to_text().into_bytes(),
-            ));
-            Some((spec, result))
-        }
-        None => None,
-    };
-    let mut calibrated = Vec::new();
-    let mut characterised = None;
-    let keep = p.navigation.is_some();
-    let (mut static_log, mut dynamic_log) = (None, None);
-    for (role, source) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
-        let Some(source) = source else { continue };
-        tracing::info!(unit = %u.id, role, "ingesting");
-        let (mut log, checks) = load_imu(source)?;
-        // A simulated static log of a unit whose calibration run is simulated too has that
-        // unit's deterministic errors (the calibration then removes them).
-        if let (ImuSource::Simulated(_), Some(spec)) = (source, &u.calibration)
-            && let CalibrationSource::Simulated(run) = &spec.source
-        {
-            run.accel.distort(Sensor::Accel, &mut log);
-            run.gyro.distort(Sensor::Gyro, &mut log);
-        }
-        if let Some((spec, result)) = &calibration
-            && (if role == "static" {
-                spec.apply_static
-            } else {
-                spec.apply_dynamic
-            })
-        {
-            log = calibrate_stage::apply(result, &log).map_err(|e| RunError::Calibration {
-                unit: u.id.clone(),
-                source: e.into(),
-            })?;
-            calibrated.push(role);
-        }
-        let (origin, channels) = match source {
-            ImuSource::File {
-                spec,
-                gyro_unit,
-                accel_unit,
-            } => (
-                spec.path.display().to_string(),
-                channel_stats(&log, gyro_unit.as_ref(), accel_unit.as_ref()),
-            ),
-            ImuSource::Simulated(spec) => (
-                format!("simulated (seed {})", spec.seed),
-                channel_stats(&log, None, None),
-            ),
-        };
-        let characterisation_text = if role == "static" {
-            let results = characterise(&log, &p.analysis)?;
-            artefacts.push((
-                dir.join("characterisation.json"),
-                serde_json::to_vec_pretty(&results).expect("results serialise"),
-            ));
-            for (name, table) in characterisation::tables(&results) {
-                artefacts.push((dir.join(name), table.to_text().into_bytes()));
-            }
-            if let Some(yaml) = kalibr_yaml(&results, 1.0 / log.dt_s) {
-                artefacts.push((dir.join("kalibr_imu.yaml"), yaml.into_bytes()));
-            }
-            let text = characterisation::text(&results);
-            characterised = Some(results);
-            Some(text)
-        } else {
-            None
-        };
-        imu.push(ImuSourceSummary {
-            role,
-            origin,
-            samples: log.len(),
-            rate_hz: 1.0 / log.dt_s,
-            duration_s: log.duration_s(),
-            checks,
-            channels,
-            characterisation_text,
-        });
-        if keep {
-            if role == "static" {
-                static_log = Some(log);
-            } else {
-                dynamic_log = Some(log);
-            }
-        }
-    }
-    // The GMWM's input: the characterised static log, or a given wavelet-variance table.
-    let gmwm_input = match (&characterised, &u.wv) {
-        (Some(results), _) => Some(axis_inputs(results)),
-        (None, Some(spec)) => {
-            let axes = read_wv(spec)?
-                .into_iter()
-                .map(|(channel, wv)| AxisInput { channel, wv })
-                .collect();
-            Some((axes, spec.dt_s))
-        }
-        (None, None) => None,
-    };
-    let (selected, selection_text) = match (&p.models, &gmwm_input) {
-        (Some(models), Some((axes, dt_s))) => {
-            let (chosen, mut text) =
-                select_and_evaluate(u, models, axes, *dt_s, &dir, &mut artefacts)?;
-            if let Some(spec) = &u.wv {
-                text.insert_str(
-                    0,
-                    &format!(
-                        "  wavelet variance given: {} ({} axes, {} samples at {:.3} Hz)\n",
-                        spec.path.display(),
-                        axes.len(),
-                        spec.samples,
-                        1.0 / spec.dt_s
-                    ),
-                );
-            }
-            (Some(chosen), Some(text))
-        }
-        _ => (None, None),
-    };
-    let mut positions = Vec::new();
-    let mut logs = [None, None];
-    for ((role, source), kept) in [("gnss", &u.gnss), ("reference", &u.reference)]
-        .into_iter()
-        .zip(&mut logs)
-    {
-        if let Some(spec) = source {
-            let (log, report) = read_positions(spec)?;
-            positions.push((role.to_owned(), report));
-            if keep {
-                *kept = Some(log);
-            }
-        }
-    }
-    let [gnss, reference] = logs;
-    Ok(UnitOutcome {
-        summary: UnitSummary {
-            id: u.id.clone(),
-            calibrated,
-            calibration_text: calibration.as_ref().map(|(_, r)| calibration::text(r)),
-            selection_text,
-            imu,
-            positions,
-        },
-        artefacts,
-        results: UnitResults {
-            id: u.id.clone(),
-            label: u.label.clone(),
-            calibration: calibration.map(|(_, r)| r),
-            characterisation: characterised,
-            gmwm_input,
-            selection: selected,
-            static_log,
-            dynamic_log,
-            gnss,
-            reference,
-        },
-    })
-}
-
-/// The model selection on a unit's wavelet variances and the evaluation of the given models,
-/// their artefacts pushed; returns the selection and its text.
-fn select_and_evaluate(
-    u: &UnitSpec,
-    models: &ModelsSpec,
-    axes: &[AxisInput],
-    dt_s: f64,
-    dir: &Path,
-    artefacts: &mut Vec<Artefact>,
-) -> Result<(ModelSelection, String), RunError> {
-    let chosen = select(axes, dt_s, models).map_err(|source| RunError::Selection {
+/// `calibrate/<unit>`: the calibration, as JSON and CSV.
+pub(super) fn calibrate(_ctx: &Ctx<'_>, u: &UnitSpec) -> Result<Outputs, RunError> {
+    let spec = u
+        .calibration
+        .as_ref()
+        .expect("planned for units with a calibration");
+    let result = fit(spec).map_err(|source| RunError::Calibration {
         unit: u.id.clone(),
         source,
     })?;
-    artefacts.push((
-        dir.join("selection.json"),
-        serde_json::to_vec_pretty(&chosen).expect("selection serialises"),
-    ));
-    for (name, table) in selection::tables(&chosen) {
-        artefacts.push((dir.join(name), table.to_text().into_bytes()));
+    let mut out = Outputs::new(&result).with_text(calibration::text(&result));
+    out.json_file(format!("{}/calibration.json", u.id), &result);
+    out.file(
+        format!("{}/calibration.csv", u.id),
+        calibration::table(&result).to_text().into_bytes(),
+    );
+    Ok(out)
+}
+
+/// The IMU log of `role` (static or dynamic) of unit `u`: read or simulated, with the
+/// simulated calibration errors of a simulated unit, and calibrated when the pipeline asks;
+/// loaded once per run.
+pub(super) fn imu_log(ctx: &Ctx<'_>, u: &UnitSpec, role: Role) -> Result<Arc<LoadedLog>, RunError> {
+    ctx.logs
+        .get_or_try(&format!("{}/{}", u.id, role.name()), || {
+            let source = match role {
+                Role::Static => u.static_log.as_ref(),
+                _ => u.dynamic.as_ref(),
+            }
+            .expect("planned for declared sources");
+            tracing::info!(unit = %u.id, role = role.name(), "ingesting");
+            let (mut log, checks) = load_imu(source)?;
+            // A simulated log of a unit whose calibration run is simulated too has that
+            // unit's deterministic errors (the calibration then removes them).
+            if let (ImuSource::Simulated(_), Some(spec)) = (source, &u.calibration)
+                && let CalibrationSource::Simulated(run) = &spec.source
+            {
+                run.accel.distort(Sensor::Accel, &mut log);
+                run.gyro.distort(Sensor::Gyro, &mut log);
+            }
+            let apply = u.calibration.as_ref().is_some_and(|c| match role {
+                Role::Static => c.apply_static,
+                _ => c.apply_dynamic,
+            });
+            if apply {
+                let result: CalibrationResult = ctx
+                    .maybe(&format!("calibrate/{}", u.id))?
+                    .expect("a unit with a calibration has a calibrate stage");
+                log = calibrate_stage::apply(&result, &log).map_err(|e| RunError::Calibration {
+                    unit: u.id.clone(),
+                    source: e.into(),
+                })?;
+            }
+            Ok((log, checks))
+        })
+}
+
+/// `ingest/<unit>/<role>`: read and check one source; the result is its summary.
+pub(super) fn ingest(ctx: &Ctx<'_>, u: &UnitSpec, role: Role) -> Result<Outputs, RunError> {
+    match role {
+        Role::Static | Role::Dynamic => {
+            let loaded = imu_log(ctx, u, role)?;
+            let (log, checks) = &*loaded;
+            let source = match role {
+                Role::Static => u.static_log.as_ref(),
+                _ => u.dynamic.as_ref(),
+            }
+            .expect("planned for declared sources");
+            let (origin, channels) = match source {
+                ImuSource::File {
+                    spec,
+                    gyro_unit,
+                    accel_unit,
+                } => (
+                    spec.path.display().to_string(),
+                    channel_stats(log, gyro_unit.as_ref(), accel_unit.as_ref()),
+                ),
+                ImuSource::Simulated(spec) => (
+                    format!("simulated (seed {})", spec.seed),
+                    channel_stats(log, None, None),
+                ),
+            };
+            let calibrated = u.calibration.as_ref().is_some_and(|c| match role {
+                Role::Static => c.apply_static,
+                _ => c.apply_dynamic,
+            });
+            Ok(Outputs::new(&ImuSourceSummary {
+                role: role.name().to_owned(),
+                origin,
+                samples: log.len(),
+                rate_hz: 1.0 / log.dt_s,
+                duration_s: log.duration_s(),
+                checks: checks.clone(),
+                channels,
+                calibrated,
+                characterisation_text: None,
+            }))
+        }
+        Role::Gnss | Role::Reference => {
+            let spec = match role {
+                Role::Gnss => u.gnss.as_ref(),
+                _ => u.reference.as_ref(),
+            }
+            .expect("planned for declared sources");
+            let (_, report) = read_positions(spec)?;
+            Ok(Outputs::new(&report))
+        }
     }
-    let mut text = selection::text(&chosen, &models.set.name);
-    if !models.evaluate.is_empty() {
-        let given = evaluate_given(axes, dt_s, models).map_err(|source| RunError::Evaluation {
+}
+
+/// `characterise/<unit>`: ACF, AV, WV and the contamination test of the static log.
+pub(super) fn characterise(ctx: &Ctx<'_>, u: &UnitSpec) -> Result<Outputs, RunError> {
+    let loaded = imu_log(ctx, u, Role::Static)?;
+    let log = &loaded.0;
+    let results = analyse(log, &ctx.p.analysis)?;
+    let mut out = Outputs::new(&results).with_text(characterisation::text(&results));
+    out.json_file(format!("{}/characterisation.json", u.id), &results);
+    for (name, table) in characterisation::tables(&results) {
+        out.file(format!("{}/{name}", u.id), table.to_text().into_bytes());
+    }
+    if let Some(yaml) = kalibr_yaml(&results, 1.0 / log.dt_s) {
+        out.file(format!("{}/kalibr_imu.yaml", u.id), yaml.into_bytes());
+    }
+    Ok(out)
+}
+
+/// The GMWM's input of unit `u`: the wavelet variance per axis of its characterised static
+/// log, or of a given table, and the sampling interval [s].
+pub(super) fn gmwm_input(ctx: &Ctx<'_>, u: &UnitSpec) -> Result<(Vec<AxisInput>, f64), RunError> {
+    if let Some(results) = ctx.maybe::<Vec<ChannelResult>>(&format!("characterise/{}", u.id))? {
+        return Ok(axis_inputs(&results));
+    }
+    let spec = u.wv.as_ref().expect("planned for units with a WV input");
+    let axes = read_wv(spec)?
+        .into_iter()
+        .map(|(channel, wv)| AxisInput { channel, wv })
+        .collect();
+    Ok((axes, spec.dt_s))
+}
+
+fn models<'a>(ctx: &Ctx<'a>) -> &'a ModelsSpec {
+    ctx.p
+        .models
+        .as_ref()
+        .expect("planned for pipelines with [models]")
+}
+
+/// `select/<unit>`: the GMWM over the model set and the WIC ranking.
+pub(super) fn select(ctx: &Ctx<'_>, u: &UnitSpec) -> Result<Outputs, RunError> {
+    let models = models(ctx);
+    let (axes, dt_s) = gmwm_input(ctx, u)?;
+    let chosen = rank(&axes, dt_s, models).map_err(|source| RunError::Selection {
+        unit: u.id.clone(),
+        source,
+    })?;
+    let mut text = String::new();
+    if let Some(spec) = &u.wv {
+        text = format!(
+            "  wavelet variance given: {} ({} axes, {} samples at {:.3} Hz)\n",
+            spec.path.display(),
+            axes.len(),
+            spec.samples,
+            1.0 / spec.dt_s
+        );
+    }
+    text.push_str(&selection::text(&chosen, &models.set.name));
+    let mut out = Outputs::new(&chosen).with_text(text);
+    out.json_file(format!("{}/selection.json", u.id), &chosen);
+    for (name, table) in selection::tables(&chosen) {
+        out.file(format!("{}/{name}", u.id), table.to_text().into_bytes());
+    }
+    Ok(out)
+}
+
+/// `evaluate/<unit>`: the models at given parameters against the unit's wavelet variance.
+pub(super) fn evaluate(ctx: &Ctx<'_>, u: &UnitSpec) -> Result<Outputs, RunError> {
+    let (axes, dt_s) = gmwm_input(ctx, u)?;
+    let given =
+        evaluate_given(&axes, dt_s, models(ctx)).map_err(|source| RunError::Evaluation {
             unit: u.id.clone(),
             source,
         })?;
-        artefacts.push((
-            dir.join("evaluation.json"),
-            serde_json::to_vec_pretty(&given).expect("evaluation serialises"),
-        ));
-        for (name, table) in evaluation::tables(&given, axes, dt_s) {
-            artefacts.push((dir.join(name), table.to_text().into_bytes()));
-        }
-        text.push_str(&evaluation::text(&given));
+    let mut out = Outputs::new(&given).with_text(evaluation::text(&given));
+    out.json_file(format!("{}/evaluation.json", u.id), &given);
+    for (name, table) in evaluation::tables(&given, &axes, dt_s) {
+        out.file(format!("{}/{name}", u.id), table.to_text().into_bytes());
     }
-    Ok((chosen, text))
+    Ok(out)
 }

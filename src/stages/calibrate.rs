@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::calibration::accelerometer::{
     AccelCalibration, AccelPosition, least_squares, six_position,
@@ -43,7 +43,7 @@ pub enum CalibrateError {
 }
 
 /// The estimated corrections of one unit.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CalibrationResult {
     pub gravity_m_s2: f64,
     pub accel: Option<AccelCalibration>,

@@ -3,7 +3,7 @@
 //! variance and the contamination test — channels in parallel.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::pipeline::{AnalysisSpec, Compat, LevelChoice, WvChoice};
 use crate::imu_log::{ChannelId, ImuLog, Sensor};
@@ -33,7 +33,7 @@ pub struct StageError {
 }
 
 /// The autocorrelation and its first-order Gauss–Markov fit.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AcfResult {
     pub fit: GmFit,
     /// Half-width of the white-noise band ±z/√N [-].
@@ -44,7 +44,7 @@ pub struct AcfResult {
 }
 
 /// The Allan variance and what is read from it.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AllanResult {
     pub av: AllanVariance,
     /// Slope readings (like the paper's Table 3).
@@ -54,7 +54,7 @@ pub struct AllanResult {
 }
 
 /// Which wavelet variance later stages (the GMWM) use for this channel.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WvUsed {
     Classical,
@@ -62,7 +62,7 @@ pub enum WvUsed {
 }
 
 /// Classical and robust wavelet variance and the contamination verdict.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct WaveletResult {
     pub classical: WaveletVariance,
     pub robust: WaveletVariance,
@@ -71,7 +71,7 @@ pub struct WaveletResult {
 }
 
 /// Everything the stage found on one channel.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ChannelResult {
     pub channel: ChannelId,
     pub samples: usize,

@@ -4,7 +4,7 @@
 //! the given parameters too, so its objective is never the larger).
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::pipeline::{GivenModel, ModelsSpec};
 use crate::imu_log::ChannelId;
@@ -27,7 +27,7 @@ pub struct EvaluateError {
 }
 
 /// A given model on one axis.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GivenEvaluation {
     /// The name in the pipeline.
     pub name: String,

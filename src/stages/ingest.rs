@@ -1,7 +1,7 @@
 //! The ingest stage: a source declaration → an SI log (read from a file or simulated) plus what
 //! the checks found, summarised per channel.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::pipeline::{DeclaredUnit, ImuSource};
 use crate::imu_log::{ImuLog, Sensor};
@@ -21,14 +21,15 @@ pub fn load_imu(source: &ImuSource) -> Result<(ImuLog, Option<IngestReport>), Io
 }
 
 /// Mean and standard deviation of one channel, in SI and in the unit the user declared.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ChannelStats {
     /// e.g. `gyro_x`.
     pub channel: String,
     pub mean_si: f64,
     pub std_si: f64,
     /// `rad/s` or `m/s^2`.
-    pub si_unit: &'static str,
+    #[serde(deserialize_with = "crate::static_str::deserialize")]
+    pub si_unit: crate::static_str::StaticStr,
     pub mean: f64,
     pub std: f64,
     /// The declared file unit (or `deg/s` / `m/s^2` for simulated logs).

@@ -7,7 +7,7 @@
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::pipeline::{
     EXPLICIT_DT_S, FilterErrors, FilterSpec, NoCorrelationPolicy, SimulatedDrive as DriveConfig,
@@ -330,7 +330,7 @@ pub fn simulated_drive(
 }
 
 /// How a drive was started.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StartReport {
     /// Time of the first filter epoch [s].
     pub time_s: f64,

@@ -3,7 +3,7 @@
 //! structure per sensor type — the structure the extended filter is built from.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::pipeline::ModelsSpec;
 use crate::imu_log::{ChannelId, Sensor};
@@ -24,7 +24,7 @@ pub const VERSION: u32 = 1;
 pub struct SelectError(#[from] pub SelectionError);
 
 /// The rankings of a unit and the structure chosen per sensor type.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ModelSelection {
     /// Sampling interval of the static log [s].
     pub dt_s: f64,

@@ -273,7 +273,7 @@ impl GmFitOptions {
 }
 
 /// Why a series was judged to have no (fittable) first-order Gauss-Markov component.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum NoCorrelationReason {
     /// ρ̂ at the first fitted lag is not above the white-noise band.
@@ -337,7 +337,7 @@ impl std::fmt::Display for NoCorrelationReason {
 }
 
 /// A fitted first-order Gauss-Markov process.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GmEstimate {
     /// Inverse correlation time β [1/s].
     pub beta: f64,
@@ -377,7 +377,7 @@ pub struct GmEstimate {
 }
 
 /// Result of the Gauss-Markov fit of one series.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
 pub enum GmFit {
     Fitted(GmEstimate),

@@ -303,7 +303,7 @@ impl AllanOptions {
 }
 
 /// The Allan variance at one cluster size.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AllanPoint {
     /// Cluster size n [samples].
     pub cluster_samples: usize,
@@ -327,7 +327,7 @@ pub struct AllanPoint {
 }
 
 /// Allan variance of one series.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AllanVariance {
     /// Number of samples N.
     pub n_samples: usize,
@@ -759,7 +759,7 @@ impl NoiseTerm {
 }
 
 /// A term read from a slope region of the ADEV.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SlopeReading {
     /// The coefficient [unit of the term, see [`NoiseTerm::si_unit`]].
     pub value: f64,
@@ -771,7 +771,7 @@ pub struct SlopeReading {
 }
 
 /// Bias instability read from the ADEV minimum.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BiasInstabilityReading {
     /// B = min ADEV / √(2 ln 2/π) [u].
     pub value: f64,
@@ -783,7 +783,7 @@ pub struct BiasInstabilityReading {
 
 /// The classical noise terms of one axis (like the paper's Table 3), `None` where the ADEV
 /// shows no region of the term's slope.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NoiseReading {
     /// Quantization Q [u·s]: line of slope −1, Q = its ADEV at τ = √3 s.
     pub quantization: Option<SlopeReading>,
@@ -956,7 +956,7 @@ impl AvlrOptions {
 }
 
 /// One fitted term.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AvlrTerm {
     pub term: NoiseTerm,
     /// Coefficient ≥ 0 [unit of the term, see [`NoiseTerm::si_unit`]].
@@ -964,7 +964,7 @@ pub struct AvlrTerm {
 }
 
 /// A sum of noise terms fitted to the Allan variance.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AvlrFit {
     /// The fitted terms, in the order requested.
     pub terms: Vec<AvlrTerm>,
@@ -1296,7 +1296,7 @@ pub enum AxisCombine {
 }
 
 /// The contents of Kalibr's `imu.yaml`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct KalibrImu {
     /// [m/s²/√Hz]
     pub accelerometer_noise_density: f64,

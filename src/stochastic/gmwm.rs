@@ -277,7 +277,7 @@ pub struct ParameterEstimate {
 }
 
 /// One physical parameter with its delta-method standard error and interval.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PhysicalEstimate {
     pub component: usize,
     pub kind: ProcessKind,

@@ -128,12 +128,14 @@ impl SiUnit {
 }
 
 /// One parameter of a process in physical (continuous-time, SI) terms.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PhysicalParam {
     /// What the parameter is, e.g. "noise density", "correlation time".
-    pub name: &'static str,
+    #[serde(deserialize_with = "crate::static_str::deserialize")]
+    pub name: crate::static_str::StaticStr,
     /// Its conventional symbol: "N", "K", "R", "Q", "β", "τ_c", "σ_GM".
-    pub symbol: &'static str,
+    #[serde(deserialize_with = "crate::static_str::deserialize")]
+    pub symbol: crate::static_str::StaticStr,
     /// Its value in `si_unit`.
     pub value_si: f64,
     /// Its unit relative to the sensor rate unit.

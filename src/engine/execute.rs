@@ -1,0 +1,317 @@
+//! `driftlab run`: plan the stages, key them, take what the cache holds, execute the rest
+//! depth by depth (the stages of one depth in parallel on `--jobs` threads), write every
+//! stage's files into the output folder as it finishes, then the summary and the lock file.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::outputs::{Results, record_files};
+use super::plan::Plan;
+use super::progress::{Outcome, Progress, summary as progress_summary};
+use super::{EngineError, Locations, keys::keys, lock_reason, open_store};
+use crate::atomic_write::write_atomic;
+use crate::cache::{FileHasher, LockMode, PipelineLock, RunRecord, StageKey, Store};
+use crate::config::Pipeline;
+use crate::run::{Ctx, RunError, RunSummary, execute, summary, summary_files};
+
+/// What `driftlab run` was asked to do.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Run only the stages matching these patterns (and what they read).
+    pub only: Vec<String>,
+    /// Execute the stages matching these patterns even when cached.
+    pub force: Vec<String>,
+    /// Execute every stage even when cached.
+    pub force_all: bool,
+    /// Print what would run and why, execute nothing.
+    pub dry_run: bool,
+    /// Threads for the stages and their numerics (default: all cores).
+    pub jobs: Option<usize>,
+    /// After a failure, go on with the stages that do not read the failed one.
+    pub keep_going: bool,
+    /// Refuse to execute any stage but those matched by `only` (`driftlab report`): they
+    /// must all be cached and fresh.
+    pub cached_inputs_only: bool,
+}
+
+/// What a run did.
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// Every stage considered, with how it ended (or, for a dry run, would: `Ran(0)`).
+    pub stages: Vec<(String, Outcome)>,
+    /// The failures, in the order they happened.
+    pub errors: Vec<(String, RunError)>,
+    /// The summary, when every stage of the pipeline has a result (not with `--only`).
+    pub summary: Option<RunSummary>,
+    /// The dry run's plan, or the end-of-run summary of the stages, for stderr.
+    pub report: String,
+}
+
+/// Resolve stage patterns to indices; an unknown pattern is an error naming the stages.
+fn resolve(plan: &Plan, patterns: &[String]) -> Result<Vec<usize>, EngineError> {
+    let mut out = BTreeSet::new();
+    for pat in patterns {
+        let hits = plan.matching(pat);
+        if hits.is_empty() {
+            return Err(EngineError::UnknownStage {
+                pattern: pat.clone(),
+                known: plan
+                    .stages
+                    .iter()
+                    .map(|s| s.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        out.extend(hits);
+    }
+    Ok(out.into_iter().collect())
+}
+
+/// Run pipeline `p`.
+pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome, EngineError> {
+    let clock = Instant::now();
+    let plan = Plan::new(p);
+    let targets = resolve(&plan, &opts.only)?;
+    let forced = resolve(&plan, &opts.force)?;
+    let mode = if opts.dry_run {
+        LockMode::Shared
+    } else {
+        LockMode::Exclusive
+    };
+    let store = open_store(&at.cache, mode)?;
+    let hasher = store.file_hasher()?;
+    let keys = keys(&plan, p, &hasher)?;
+    let needed = if opts.only.is_empty() {
+        vec![true; plan.stages.len()]
+    } else {
+        plan.with_ancestors(&targets)
+    };
+    let old_lock = PipelineLock::read(&at.lock)?;
+    let results = Results::new(&store, plan.stages.iter().map(|s| s.id.clone()).collect());
+    let mut to_run = vec![false; plan.stages.len()];
+    let mut plan_lines = String::new();
+    for (i, s) in plan.stages.iter().enumerate() {
+        if !needed[i] {
+            continue;
+        }
+        let cached = if opts.force_all || forced.contains(&i) {
+            None
+        } else {
+            store.get(keys[i].hex())?
+        };
+        let why = match cached {
+            Some(record) => {
+                results.cached(i, record);
+                "cached".to_owned()
+            }
+            None => {
+                to_run[i] = true;
+                if opts.force_all || forced.contains(&i) {
+                    "forced".to_owned()
+                } else {
+                    lock_reason(old_lock.as_ref(), &s.id, &keys[i])
+                }
+            }
+        };
+        plan_lines.push_str(&format!(
+            "  {:<6} {:<40} {why}\n",
+            if to_run[i] { "run" } else { "fresh" },
+            s.id
+        ));
+    }
+    if opts.cached_inputs_only {
+        let stale: Vec<String> = (0..plan.stages.len())
+            .filter(|&i| to_run[i] && !targets.contains(&i))
+            .map(|i| {
+                format!(
+                    "{} ({})",
+                    plan.stages[i].id,
+                    lock_reason(old_lock.as_ref(), &plan.stages[i].id, &keys[i])
+                )
+            })
+            .collect();
+        if !stale.is_empty() {
+            return Err(EngineError::NotCached { stages: stale });
+        }
+    }
+    let count = to_run.iter().filter(|&&r| r).count();
+    if opts.dry_run {
+        let n = needed.iter().filter(|&&x| x).count();
+        return Ok(RunOutcome {
+            stages: (0..plan.stages.len())
+                .filter(|&i| needed[i])
+                .map(|i| {
+                    let o = if to_run[i] {
+                        Outcome::Ran(0.0)
+                    } else {
+                        Outcome::Cached
+                    };
+                    (plan.stages[i].id.clone(), o)
+                })
+                .collect(),
+            errors: Vec::new(),
+            summary: None,
+            report: format!(
+                "dry run: {count} of {n} stages would run, {} are fresh\n{plan_lines}",
+                n - count
+            ),
+        });
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.unwrap_or(0))
+        .build()
+        .expect("a thread pool");
+    let ctx = Ctx::new(p, &plan, &results);
+    let progress = Progress::new(count);
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; plan.stages.len()];
+    for i in 0..plan.stages.len() {
+        if needed[i] && !to_run[i] {
+            outcomes[i] = Some(Outcome::Cached);
+        }
+    }
+    let mut errors = Vec::new();
+    let depths = plan.depths();
+    let deepest = depths.iter().copied().max().unwrap_or(0);
+    let mut stopped = false;
+    for depth in 0..=deepest {
+        let mut batch = Vec::new();
+        for i in (0..plan.stages.len()).filter(|&i| depths[i] == depth && to_run[i]) {
+            let upstream_failed = plan.stages[i]
+                .deps
+                .iter()
+                .any(|&d| matches!(outcomes[d], Some(Outcome::Failed(_) | Outcome::Skipped(_))));
+            if stopped || upstream_failed {
+                let why = if upstream_failed {
+                    "a stage it reads failed"
+                } else {
+                    "the run stopped at the first failure"
+                };
+                outcomes[i] = Some(Outcome::Skipped(why.to_owned()));
+            } else {
+                batch.push(i);
+            }
+        }
+        let done: Vec<(usize, Result<f64, RunError>)> = pool.install(|| {
+            batch
+                .par_iter()
+                .map(|&i| {
+                    let s = &plan.stages[i];
+                    let running = progress.start(&s.id);
+                    let t = Instant::now();
+                    let r = execute(&ctx, s).and_then(|out| {
+                        let wall = t.elapsed().as_secs_f64();
+                        let files = out.files.clone();
+                        let objects = out.into_objects();
+                        let record = store.put(&keys[i], &objects, wall)?;
+                        for (rel, bytes) in &files {
+                            write_output(&p.output, rel, bytes)?;
+                        }
+                        results.ran(i, record, objects);
+                        Ok(wall)
+                    });
+                    let outcome = match &r {
+                        Ok(wall) => Outcome::Ran(*wall),
+                        Err(e) => Outcome::Failed(e.to_string()),
+                    };
+                    progress.finish(running, &s.id, &outcome);
+                    (i, r)
+                })
+                .collect()
+        });
+        for (i, r) in done {
+            match r {
+                Ok(wall) => outcomes[i] = Some(Outcome::Ran(wall)),
+                Err(e) => {
+                    outcomes[i] = Some(Outcome::Failed(e.to_string()));
+                    errors.push((plan.stages[i].id.clone(), e));
+                }
+            }
+        }
+        if !errors.is_empty() && !opts.keep_going {
+            stopped = true;
+        }
+    }
+    // Cached stages: their files into the output folder (only those that differ).
+    for i in (0..plan.stages.len()).filter(|&i| outcomes[i] == Some(Outcome::Cached)) {
+        let record = results.record(i).expect("a cached stage has its record");
+        restore(&store, &hasher, &p.output, &record).map_err(EngineError::Run)?;
+    }
+    let complete = opts.only.is_empty() && errors.is_empty();
+    let summary = if complete {
+        let s = summary(&ctx).map_err(EngineError::Run)?;
+        for (rel, bytes) in summary_files(&s) {
+            write_output(&p.output, &rel, &bytes).map_err(EngineError::Run)?;
+        }
+        Some(s)
+    } else {
+        None
+    };
+    write_lock(p, at, &plan, &keys, &results, old_lock)?;
+    hasher.save()?;
+    let stages: Vec<(String, Outcome)> = (0..plan.stages.len())
+        .filter_map(|i| Some((plan.stages[i].id.clone(), outcomes[i].clone()?)))
+        .collect();
+    let report = progress_summary(&stages, clock.elapsed().as_secs_f64());
+    Ok(RunOutcome {
+        stages,
+        errors,
+        summary,
+        report,
+    })
+}
+
+/// Write `bytes` to `<output>/<rel>` atomically.
+fn write_output(output: &Path, rel: &str, bytes: &[u8]) -> Result<(), RunError> {
+    let path = output.join(rel);
+    write_atomic(&path, bytes).map_err(|source| RunError::Output { path, source })
+}
+
+/// Put a cached stage's files into the output folder, rewriting only those whose content
+/// differs from the cached object (unchanged files are recognised by the hash memo).
+fn restore(
+    store: &Store,
+    hasher: &FileHasher,
+    output: &Path,
+    record: &RunRecord,
+) -> Result<(), RunError> {
+    for (rel, hash) in record_files(record) {
+        let path = output.join(rel);
+        let same = path.is_file() && hasher.hash_file(&path).is_ok_and(|h| h == hash);
+        if !same {
+            let bytes = store.read_object(hash)?;
+            write_output(output, rel, &bytes)?;
+        }
+    }
+    Ok(())
+}
+
+/// The lock file: every stage of the plan with a result (the entries of stages this run
+/// did not consider are kept while the plan still has them).
+fn write_lock(
+    p: &Pipeline,
+    at: &Locations,
+    plan: &Plan,
+    keys: &[StageKey],
+    results: &Results<'_>,
+    old: Option<PipelineLock>,
+) -> Result<(), EngineError> {
+    let mut lock = old.unwrap_or_default();
+    lock.tool_version = crate::cache::TOOL_VERSION.to_owned();
+    lock.pipeline_blake3 = p.source_blake3.clone();
+    lock.overrides = p.overrides.clone();
+    let ids: BTreeSet<&str> = plan.stages.iter().map(|s| s.id.as_str()).collect();
+    lock.stages.retain(|id, _| ids.contains(id.as_str()));
+    for (i, s) in plan.stages.iter().enumerate() {
+        if let Some(record) = results.record(i)
+            && record.key == keys[i].hex()
+        {
+            lock.insert(s.id.clone(), &record);
+        }
+    }
+    lock.write(&at.lock)?;
+    Ok(())
+}
