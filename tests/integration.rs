@@ -4,6 +4,7 @@ mod calibrate;
 mod characterise;
 mod cli;
 mod data;
+mod engine;
 mod errors;
 mod navigate;
 mod report;

@@ -306,9 +306,12 @@ fn write_lock(
     let ids: BTreeSet<&str> = plan.stages.iter().map(|s| s.id.as_str()).collect();
     lock.stages.retain(|id, _| ids.contains(id.as_str()));
     for (i, s) in plan.stages.iter().enumerate() {
-        if let Some(record) = results.record(i)
+        if let Some(mut record) = results.record(i)
             && record.key == keys[i].hex()
         {
+            // The key document as this run built it: a record read back from its JSON file
+            // may differ in the last bit of a float, which `explain` would call a change.
+            record.key_doc = keys[i].doc().clone();
             lock.insert(s.id.clone(), &record);
         }
     }

@@ -522,10 +522,10 @@ pub(crate) fn display_path(path: &Path, p: &Pipeline) -> String {
 }
 
 fn relative(s: &str, data: &Path, base: &Path) -> String {
+    // Component-wise, so `./a.csv` under `.` and `dir/a.csv` under `dir` (a run from
+    // another folder) both become `$…/a.csv`; a string that is no path (`3GM+WN`) never
+    // starts with the root's components.
     let path = Path::new(s);
-    if !path.is_absolute() {
-        return s.to_owned();
-    }
     for (root, name) in [(data, "$data"), (base, "$pipeline")] {
         if let Ok(rest) = path.strip_prefix(root)
             && !root.as_os_str().is_empty()
@@ -638,5 +638,9 @@ models = ["WN", "WN+RW"]
         assert_eq!(relative("/home/u/pipelines/t", data, base), "$pipeline/t");
         assert_eq!(relative("/elsewhere/x", data, base), "/elsewhere/x");
         assert_eq!(relative("3GM+WN", data, base), "3GM+WN");
+        let here = Path::new(".");
+        assert_eq!(relative("./a.csv", here, here), "$data/a.csv");
+        assert_eq!(relative("d/a.csv", Path::new("d"), here), "$data/a.csv");
+        assert_eq!(relative("WN", here, here), "WN");
     }
 }
