@@ -293,24 +293,24 @@ fn drives(
     }
     let Some(t) = t else { return drives };
     let imu_rate = *t.get_ref().imu_rate_hz.get_ref();
-    let rate_check = |v: &mut Validator, u: &UnitSpec, span: Range<usize>, what: &str| {
-        if let Some(r) = static_rate(u)
-            && (r - imu_rate).abs() > 1e-9 * imu_rate
-        {
-            v.report(
-                span,
-                format!(
-                    "unit `{}`'s static log is sampled at {r} Hz but the drive's IMU at {imu_rate} Hz; {what} is never resampled",
-                    u.id
-                ),
-                Some(format!("set `imu_rate_hz = {r}`")),
-            );
-        }
-    };
     match &t.get_ref().noise_from {
         Some(n) => match cx.units.iter().find(|u| &u.id == n.get_ref()) {
             Some(u) if u.static_log.is_some() => {
-                rate_check(v, u, n.span(), "the recorded noise");
+                // Recorded noise is added sample by sample: a log at another rate would need
+                // resampling, which cannot create (or honestly remove) the noise above its
+                // Nyquist frequency. Models are carried to the drive's rate instead.
+                if let Some(r) = static_rate(u)
+                    && (r - imu_rate).abs() > 1e-9 * imu_rate
+                {
+                    v.report(
+                        n.span(),
+                        format!(
+                            "unit `{}`'s static log is sampled at {r} Hz but the drive's IMU at {imu_rate} Hz; the recorded noise is never resampled",
+                            u.id
+                        ),
+                        Some(format!("set `imu_rate_hz = {r}`")),
+                    );
+                }
                 drives.push(DriveSpec {
                     unit: u.id.clone(),
                     source: DriveSource::SimulatedRecordedNoise {
@@ -329,7 +329,7 @@ fn drives(
             let mut any = false;
             for u in cx.units.iter().filter(|u| u.dynamic.is_none()) {
                 if let Some(ImuSource::Simulated(_)) = &u.static_log {
-                    rate_check(v, u, t.span(), "a simulated model");
+                    // Models are carried to the drive's rate (physical coefficients kept).
                     any = true;
                     drives.push(DriveSpec {
                         unit: u.id.clone(),
@@ -814,6 +814,24 @@ gnss_rate_hz = 1
         assert!((g - 36f64.to_radians() / 3600.0).abs() < 1e-15);
         assert!((a - 9.80665e-3).abs() < 1e-15);
         assert_eq!(nav.simulated.unwrap().trajectory.duration_s(), 600.0);
+    }
+
+    #[test]
+    fn models_go_to_another_rate_but_recorded_noise_does_not() {
+        // A simulated model at 100 Hz drives a 200 Hz IMU (its coefficients are carried over).
+        let models = pipeline("[filter.std]\nerrors = \"acf\"")
+            .replace("imu_rate_hz = 100", "imu_rate_hz = 200");
+        assert_eq!(errors(&models), Vec::new());
+        // The recorded 100 Hz noise of a unit cannot be added to 200 Hz samples.
+        let recorded = models.replace("gnss_rate_hz = 1", "gnss_rate_hz = 1\nnoise_from = \"a\"");
+        let e = errors(&recorded);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(
+            e[0].0
+                .contains("sampled at 100 Hz but the drive's IMU at 200 Hz; the recorded noise"),
+            "{e:?}"
+        );
+        assert_eq!(e[0].1, line_of(&recorded, "noise_from"));
     }
 
     #[test]

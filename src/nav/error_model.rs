@@ -598,6 +598,43 @@ mod tests {
     }
 
     #[test]
+    fn a_model_fitted_at_another_rate_gives_the_same_filter() {
+        // The extended model estimated at 200 Hz (DT) and the same model carried to 100 Hz:
+        // the layout is built in continuous time, so both give the same states, β, driving
+        // PSDs, initial σ and white-noise PSDs — the filter does not depend on the rate of
+        // the static log its models come from.
+        let at_200: [Vec<Process>; 6] =
+            std::array::from_fn(|c| extended_model(if c < 3 { 1.0 } else { 100.0 }));
+        let at_100 = at_200
+            .clone()
+            .map(|m| m.iter().map(|p| p.resampled(DT, 0.01).unwrap()).collect());
+        let options = LayoutOptions::with_turn_on_bias(5e-5, 0.01);
+        let a = ErrorModel::new(&at_200, DT, &options).unwrap();
+        let b = ErrorModel::new(&at_100, 0.01, &options).unwrap();
+        assert_eq!(a.n_states(), 39);
+        assert_eq!(a.n_states(), b.n_states());
+        // β = −ln φ/dt recovers to ε/(β dt) ≈ 2e-11 for the 1000 s GM at 200 Hz, so the
+        // first-order quantities agree to 1e-9; the white-noise PSDs (σ²·dt) to 1e-12.
+        let close = |x: f64, y: f64, tol: f64| (x - y).abs() <= tol * x.abs().max(y.abs());
+        for (x, y) in a.states().iter().zip(b.states()) {
+            assert!(close(x.initial_sd, y.initial_sd, 1e-9), "{x:?} vs {y:?}");
+            match (x.kind, y.kind) {
+                (
+                    StateKind::FirstOrder { beta: b1, psd: q1 },
+                    StateKind::FirstOrder { beta: b2, psd: q2 },
+                ) => {
+                    assert!(close(b1, b2, 1e-9), "{b1} vs {b2}");
+                    assert!(close(q1, q2, 1e-9), "{q1} vs {q2}");
+                }
+                (k1, k2) => assert_eq!(k1, k2),
+            }
+        }
+        for c in 0..6 {
+            assert!(close(a.white_psd(c), b.white_psd(c), 1e-12), "channel {c}");
+        }
+    }
+
+    #[test]
     fn per_channel_constructor() {
         let gm = gm(100.0, 1e-4);
         let pairs = vec![

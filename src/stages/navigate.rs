@@ -271,28 +271,35 @@ pub struct DriveData {
 }
 
 /// Simulate the `[trajectory]` drive with the unit's lever arm and either the recorded
-/// static noise of `recorded` (de-meaned) or the models of `models`.
+/// static noise of `recorded` (de-meaned) or the models of `models`. The models are carried
+/// from the static log's rate to the drive's IMU rate with their physical coefficients
+/// preserved ([`Process::resampled`]); a recorded log is used sample by sample and must
+/// have the drive's rate.
 ///
 /// # Errors
-/// A simulation the trajectory module refuses (rates, a recorded log too short).
+/// A simulation the trajectory module refuses (rates, a recorded log too short), or a model
+/// without a continuous-time form when the rates differ.
 pub fn simulated_drive(
     cfg: &DriveConfig,
     lever_arm_b_m: [f64; 3],
     recorded: Option<&ImuLog>,
     models: Option<&StaticSpec>,
 ) -> Result<(DriveData, Vec<NavEpoch>), NavigateError> {
-    let axes: Vec<AxisError> = models
-        .map(|s| {
-            s.axes
-                .iter()
-                .map(|a| AxisError {
+    let axes: Vec<AxisError> = match models {
+        Some(s) => s
+            .axes
+            .iter()
+            .map(|a| {
+                Ok(AxisError {
                     id: a.id,
                     bias: a.bias,
-                    model: a.model.clone(),
+                    model: at_rate(&a.model, s.rate_hz, cfg.imu_rate_hz)
+                        .map_err(|e| NavigateError::Drive(format!("{} model: {e}", a.id)))?,
                 })
-                .collect()
-        })
-        .unwrap_or_default();
+            })
+            .collect::<Result<_, NavigateError>>()?,
+        None => Vec::new(),
+    };
     let errors = match recorded {
         Some(log) => ImuErrors::Recorded {
             log,
@@ -327,6 +334,22 @@ pub fn simulated_drive(
         },
         d.truth,
     ))
+}
+
+/// `model`, per-sample at `from_hz`, per-sample at `to_hz` [Hz]; unchanged when the rates
+/// agree (so a model without a continuous-time form still runs at its own rate).
+fn at_rate(
+    model: &[Process],
+    from_hz: f64,
+    to_hz: f64,
+) -> Result<Vec<Process>, crate::stochastic::process::ContinuousTimeError> {
+    if from_hz == to_hz {
+        return Ok(model.to_vec());
+    }
+    model
+        .iter()
+        .map(|p| p.resampled(1.0 / from_hz, 1.0 / to_hz))
+        .collect()
 }
 
 /// How a drive was started.

@@ -14,6 +14,8 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use crate::stochastic::physical_model::PhysicalTerm;
+
 /// The kind of a process, without its parameter values: the codes of model strings such as
 /// `3GM+WN+RW`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -274,7 +276,8 @@ impl Process {
     }
 
     /// The parameters in physical (continuous-time, SI) terms at sampling interval `dt` [s];
-    /// the inverse of the `*_from_*` constructors and [`Process::gauss_markov`].
+    /// the inverse of the `*_from_*` constructors and [`Process::gauss_markov`], read off
+    /// [`Process::continuous`].
     ///
     /// WN: noise density N = σ√dt. QN: Q = √(Q²)·dt. RW: K = γ/√dt. DR: R = ω/dt.
     /// AR1: β = −ln φ / dt, τ_c = 1/β and σ_GM = √(σ²/(1 − φ²)); these only mean something
@@ -286,38 +289,116 @@ impl Process {
             value_si,
             si_unit,
         };
-        match *self {
-            Process::WhiteNoise { sigma2 } => vec![param(
+        match self.continuous(dt) {
+            PhysicalTerm::WhiteNoise { density } => vec![param(
                 "noise density",
                 "N",
-                (sigma2 * dt).sqrt(),
+                density,
                 SiUnit::UTimesSqrtS,
             )],
-            Process::Quantization { q2 } => vec![param(
+            PhysicalTerm::Quantization { coefficient } => vec![param(
                 "quantization coefficient",
                 "Q",
-                q2.sqrt() * dt,
+                coefficient,
                 SiUnit::UTimesS,
             )],
-            Process::RandomWalk { gamma2 } => vec![param(
+            PhysicalTerm::RandomWalk { coefficient } => vec![param(
                 "random walk coefficient",
                 "K",
-                (gamma2 / dt).sqrt(),
+                coefficient,
                 SiUnit::UPerSqrtS,
             )],
-            Process::Drift { omega } => {
-                vec![param("ramp slope", "R", omega / dt, SiUnit::UPerS)]
+            PhysicalTerm::Drift { slope } => {
+                vec![param("ramp slope", "R", slope, SiUnit::UPerS)]
             }
-            Process::Ar1 { phi, sigma2 } => {
-                let beta = -phi.ln() / dt;
-                let sigma_gm = (sigma2 / ((1.0 - phi) * (1.0 + phi))).sqrt();
-                vec![
-                    param("inverse correlation time", "β", beta, SiUnit::PerS),
-                    param("correlation time", "τ_c", 1.0 / beta, SiUnit::S),
-                    param("stationary standard deviation", "σ_GM", sigma_gm, SiUnit::U),
-                ]
-            }
+            PhysicalTerm::GaussMarkov { beta_per_s, sigma } => vec![
+                param("inverse correlation time", "β", beta_per_s, SiUnit::PerS),
+                param("correlation time", "τ_c", 1.0 / beta_per_s, SiUnit::S),
+                param("stationary standard deviation", "σ_GM", sigma, SiUnit::U),
+            ],
         }
+    }
+
+    /// The continuous-time term of this process at sampling interval `dt` [s], without
+    /// checks (an AR1 outside 0 < φ < 1 gives a NaN or infinite β or σ_GM): the one place
+    /// the per-sample → physical formulas live ([`PhysicalTerm::process`] is the other way).
+    fn continuous(&self, dt: f64) -> PhysicalTerm {
+        match *self {
+            Process::WhiteNoise { sigma2 } => PhysicalTerm::WhiteNoise {
+                density: (sigma2 * dt).sqrt(),
+            },
+            Process::Quantization { q2 } => PhysicalTerm::Quantization {
+                coefficient: q2.sqrt() * dt,
+            },
+            Process::RandomWalk { gamma2 } => PhysicalTerm::RandomWalk {
+                coefficient: (gamma2 / dt).sqrt(),
+            },
+            Process::Drift { omega } => PhysicalTerm::Drift { slope: omega / dt },
+            Process::Ar1 { phi, sigma2 } => PhysicalTerm::GaussMarkov {
+                beta_per_s: -phi.ln() / dt,
+                sigma: (sigma2 / ((1.0 - phi) * (1.0 + phi))).sqrt(),
+            },
+        }
+    }
+
+    /// The process as a continuous-time physical term, given that its per-sample parameters
+    /// were estimated (or simulated) at sampling interval `dt` [s]; the inverse of
+    /// [`PhysicalTerm::process`].
+    ///
+    /// # Errors
+    /// A `dt` that is not positive and finite, a parameter that is not finite, a negative
+    /// variance, and an AR1 outside 0 < φ < 1: with φ ≤ 0 it is not the sampling of any
+    /// continuous-time Gauss–Markov process, with φ ≥ 1 it is not stationary.
+    pub fn physical_term(&self, dt: f64) -> Result<PhysicalTerm, ContinuousTimeError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ContinuousTimeError::BadSampleInterval(dt));
+        }
+        let refuse = |reason| {
+            Err(ContinuousTimeError::Refused {
+                process: *self,
+                reason,
+            })
+        };
+        let (value, variance) = match *self {
+            Process::WhiteNoise { sigma2: v }
+            | Process::Quantization { q2: v }
+            | Process::RandomWalk { gamma2: v } => (v, true),
+            Process::Drift { omega } => (omega, false),
+            Process::Ar1 { phi, sigma2 } => {
+                if !phi.is_finite() {
+                    return refuse("a parameter is not finite");
+                }
+                if phi <= 0.0 {
+                    return refuse("φ ≤ 0 is not the sampling of a Gauss–Markov process");
+                }
+                if phi >= 1.0 {
+                    return refuse("φ ≥ 1 is not a stationary Gauss–Markov process");
+                }
+                (sigma2, true)
+            }
+        };
+        if !value.is_finite() {
+            refuse("a parameter is not finite")
+        } else if variance && value < 0.0 {
+            refuse("a variance is negative")
+        } else {
+            Ok(self.continuous(dt))
+        }
+    }
+
+    /// The same physical process sampled every `dt_to` [s] instead of every `dt_from` [s]:
+    /// [`Process::physical_term`] at `dt_from`, then [`PhysicalTerm::process`] at `dt_to`.
+    /// The physical coefficients are preserved: WN σ²·dt (N²), QN Q²·dt² (Q², i.e. the
+    /// quantisation step of the integrated output, angle or velocity, is a property of the
+    /// sensor), RW γ²/dt (K²), DR ω/dt (R), GM β and σ²_GM (so φ' = φ^{dt_to/dt_from}).
+    ///
+    /// # Errors
+    /// As [`Process::physical_term`], and a `dt_to` that is not positive and finite.
+    pub fn resampled(&self, dt_from: f64, dt_to: f64) -> Result<Process, ContinuousTimeError> {
+        if !(dt_to.is_finite() && dt_to > 0.0) {
+            return Err(ContinuousTimeError::BadSampleInterval(dt_to));
+        }
+        Ok(self.physical_term(dt_from)?.process(dt_to))
     }
 
     /// Adds one sample path X_1, …, X_N (N = `out.len()`) of this process to `out` [u],
@@ -602,6 +683,21 @@ pub enum StateSpaceError {
     #[error("{kind} process {process:?} has no state-space form: {reason}")]
     Invalid {
         kind: &'static str,
+        process: Process,
+        reason: &'static str,
+    },
+}
+
+/// Why a per-sample process has no continuous-time (physical) form, and so cannot be
+/// carried to another sampling rate.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ContinuousTimeError {
+    /// The sampling interval is not positive and finite [s].
+    #[error("sampling interval {0} s is not positive and finite")]
+    BadSampleInterval(f64),
+    /// The parameters have no physical reading.
+    #[error("{process:?} has no continuous-time form: {reason}")]
+    Refused {
         process: Process,
         reason: &'static str,
     },
@@ -1115,6 +1211,99 @@ mod tests {
         assert_rel(value(&gm, "β"), 5e-3, 1e-10);
         assert_rel(value(&gm, "τ_c"), 200.0, 1e-10);
         assert_rel(value(&gm, "σ_GM"), 2e-3, 1e-10);
+    }
+
+    #[test]
+    fn a_gauss_markov_model_carried_from_100_to_200_hz() {
+        // τ = 50 s, σ = 1e-3 u fitted at 100 Hz: at 200 Hz φ = e^{−dt/τ} with dt = 5 ms, and
+        // the stationary variance stays σ² = 1e-6 u².
+        let (dt1, dt2) = (0.01, 0.005);
+        let gm = Process::gauss_markov(1.0 / 50.0, 1e-6, dt1);
+        let Process::Ar1 { phi, sigma2 } = gm.resampled(dt1, dt2).unwrap() else {
+            unreachable!()
+        };
+        assert_rel(phi, (-dt2 / 50.0f64).exp(), 1e-12);
+        let at_200 = Process::Ar1 { phi, sigma2 };
+        assert_rel(at_200.stationary_variance().unwrap(), 1e-6, 1e-12);
+        // Innovation by hand: σ²_GM (1 − e^{−2 dt/τ}).
+        assert_rel(sigma2, 1e-6 * (1.0 - (-2.0 * dt2 / 50.0f64).exp()), 1e-11);
+    }
+
+    #[test]
+    fn resampling_preserves_the_physical_coefficients() {
+        let (dt1, dt2) = (0.01, 0.005);
+        let again = |p: Process| p.resampled(dt1, dt2).unwrap();
+        // WN: the density σ²·dt; RW: γ²/dt; DR: ω/dt; QN: Q²·dt².
+        let Process::WhiteNoise { sigma2 } = again(Process::WhiteNoise { sigma2: 4e-6 }) else {
+            unreachable!()
+        };
+        assert_rel(sigma2 * dt2, 4e-6 * dt1, 1e-14);
+        let Process::RandomWalk { gamma2 } = again(Process::RandomWalk { gamma2: 3e-12 }) else {
+            unreachable!()
+        };
+        assert_rel(gamma2 / dt2, 3e-12 / dt1, 1e-14);
+        let Process::Drift { omega } = again(Process::Drift { omega: -2e-9 }) else {
+            unreachable!()
+        };
+        assert_rel(omega / dt2, -2e-9 / dt1, 1e-14);
+        let Process::Quantization { q2 } = again(Process::Quantization { q2: 5e-8 }) else {
+            unreachable!()
+        };
+        assert_rel(q2 * dt2 * dt2, 5e-8 * dt1 * dt1, 1e-14);
+    }
+
+    #[test]
+    fn resampling_there_and_back_returns_the_input() {
+        let (dt1, dt2) = (0.01, 0.005);
+        let models = [
+            Process::WhiteNoise { sigma2: 2.5e-6 },
+            Process::Quantization { q2: 4.0e-7 },
+            Process::RandomWalk { gamma2: 3.0e-10 },
+            Process::Drift { omega: -2.0e-7 },
+            Process::gauss_markov(1.0 / 50.0, 1e-6, dt1),
+            Process::gauss_markov(4.0, 3e-5, dt1),
+        ];
+        let values = |p: &Process| match *p {
+            Process::WhiteNoise { sigma2: v }
+            | Process::Quantization { q2: v }
+            | Process::RandomWalk { gamma2: v }
+            | Process::Drift { omega: v } => vec![v],
+            Process::Ar1 { phi, sigma2 } => vec![phi, sigma2],
+        };
+        for p in models {
+            let back = p
+                .resampled(dt1, dt2)
+                .and_then(|q| q.resampled(dt2, dt1))
+                .unwrap();
+            assert_eq!(back.kind(), p.kind());
+            for (b, a) in values(&back).iter().zip(values(&p)) {
+                assert_rel(*b, a, 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn processes_without_a_physical_form_are_refused() {
+        for bad in [
+            Process::Ar1 {
+                phi: -0.3,
+                sigma2: 1.0,
+            },
+            Process::Ar1 {
+                phi: 1.0,
+                sigma2: 1.0,
+            },
+            Process::WhiteNoise { sigma2: -1.0 },
+            Process::Drift { omega: f64::NAN },
+        ] {
+            let err = bad.resampled(0.01, 0.005).unwrap_err();
+            assert!(matches!(err, ContinuousTimeError::Refused { .. }), "{bad:?}");
+            assert!(err.to_string().contains("no continuous-time form"), "{err}");
+        }
+        assert_eq!(
+            Process::WhiteNoise { sigma2: 1.0 }.resampled(0.01, 0.0),
+            Err(ContinuousTimeError::BadSampleInterval(0.0))
+        );
     }
 
     #[test]
