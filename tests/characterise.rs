@@ -190,6 +190,28 @@ fn mtig_is_contaminated_and_the_robust_wv_is_chosen() {
     // Correct tuning (c = 4.40 at eff 0.6): level-1 robust/classical ≈ 0.45 (0.61 with simts').
     let ratio = w["contamination"]["rows"][0]["ratio"].as_f64().unwrap();
     assert!((ratio - 0.4545).abs() < 2e-3, "{ratio}");
+    // The robust WV feeds the GMWM: at level 1, where the robust estimate is less than half
+    // the classical one, the selected model's implied WV is near the robust value.
+    let level1 = |v: &serde_json::Value| v["variance"][0].as_f64().unwrap();
+    let (classical, robust) = (level1(&w["classical"]), level1(&w["robust"]));
+    let (h, implied) = csv(&out.path().join("mtig/implied_wv.csv"));
+    let total = implied
+        .iter()
+        .find(|r| {
+            r[col(&h, "component")] == "total"
+                && r[col(&h, "scale_samples")].parse::<f64>() == Ok(2.0)
+        })
+        .expect("the implied WV at scale 2");
+    let fitted: f64 = total[col(&h, "wv")].parse().unwrap();
+    eprintln!("level 1: classical {classical:e}, robust {robust:e}, implied {fitted:e} (rad/s)^2");
+    assert!(
+        (fitted / robust).ln().abs() < 0.25 * (classical / robust).ln(),
+        "implied {fitted:e} vs robust {robust:e} and classical {classical:e}"
+    );
+    let (_, ranking) = csv(&out.path().join("mtig/ranking.csv"));
+    assert_eq!(ranking.len(), 5, "five candidate models ranked");
+    assert!(out.path().join("report.html").is_file());
+    assert!(out.path().join("report.pdf").is_file());
 }
 
 #[test]

@@ -6,6 +6,7 @@ mod cli;
 mod data;
 mod errors;
 mod navigate;
+mod paper;
 mod report;
 mod select;
 mod support;

@@ -1,25 +1,9 @@
 //! Navigation end to end: the simulated study (`pipelines/nav-sim.toml`), the real data sets
 //! with a truth (NaveGo) and with an RTK reference (drive0708), and a diverging filter.
 
-use crate::support::{driftlab, repo, run_pipeline, shared_data, texts};
-
-/// The rows of a CSV artefact, split into cells (header first).
-fn csv(path: &std::path::Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .lines()
-        .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect()
-}
-
-/// Column `name` of `rows` as numbers (rows 1..).
-fn col(rows: &[Vec<String>], name: &str) -> Vec<f64> {
-    let i = rows[0]
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {:?}", rows[0]));
-    rows[1..].iter().map(|r| r[i].parse().unwrap()).collect()
-}
+use crate::support::{
+    csv_col as col, csv_rows as csv, driftlab, repo, run_pipeline, shared_data, texts,
+};
 
 #[test]
 fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_outages() {
@@ -159,6 +143,8 @@ fn navego_turn_on_bias_states_keep_both_imus_near_the_truth() {
             );
         }
     }
+    assert!(out.path().join("report.html").is_file());
+    assert!(out.path().join("report.pdf").is_file());
 }
 
 #[test]
@@ -182,6 +168,8 @@ fn drive0708_publisher_outages_against_the_rtk_reference() {
         eprintln!("drive0708 {variant}: max horizontal per outage {h:?} m");
         assert!(h.iter().all(|x| x.is_finite() && *x > 0.0), "{h:?}");
     }
+    assert!(out.path().join("report.html").is_file());
+    assert!(out.path().join("report.pdf").is_file());
 }
 
 #[test]

@@ -43,19 +43,28 @@ pub fn texts(out: &Output) -> (String, String) {
 
 /// Run a pipeline of `pipelines/` into a temporary output folder and parse `summary.json`.
 pub fn run_pipeline(name: &str) -> (serde_json::Value, tempfile::TempDir) {
+    run_pipeline_with(name, &[])
+}
+
+/// [`run_pipeline`] with `--set KEY=VALUE` overrides.
+pub fn run_pipeline_with(name: &str, sets: &[&str]) -> (serde_json::Value, tempfile::TempDir) {
     let out = tempfile::tempdir().unwrap();
     let pipeline = repo().join("pipelines").join(name);
-    let o = driftlab(
-        repo(),
-        &[
-            "run",
-            pipeline.to_str().unwrap(),
-            "-o",
-            out.path().to_str().unwrap(),
-        ],
-    );
+    let mut args = vec![
+        "run",
+        pipeline.to_str().unwrap(),
+        "-o",
+        out.path().to_str().unwrap(),
+    ];
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    let o = driftlab(repo(), &args);
     let (stdout, stderr) = texts(&o);
-    assert!(o.status.success(), "{name} failed:\n{stdout}\n{stderr}");
+    assert!(
+        o.status.success(),
+        "{name} {sets:?} failed:\n{stdout}\n{stderr}"
+    );
     let json = std::fs::read_to_string(out.path().join("summary.json")).unwrap();
     (serde_json::from_str(&json).unwrap(), out)
 }
@@ -78,4 +87,22 @@ pub fn channel<'a>(
 /// A JSON number as f64.
 pub fn num(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// The rows of a CSV artefact, split into cells (header first).
+pub fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+/// Column `name` of `rows` as numbers (rows 1..).
+pub fn csv_col(rows: &[Vec<String>], name: &str) -> Vec<f64> {
+    let i = rows[0]
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {:?}", rows[0]));
+    rows[1..].iter().map(|r| r[i].parse().unwrap()).collect()
 }

@@ -290,12 +290,9 @@ impl Process {
             si_unit,
         };
         match self.continuous(dt) {
-            PhysicalTerm::WhiteNoise { density } => vec![param(
-                "noise density",
-                "N",
-                density,
-                SiUnit::UTimesSqrtS,
-            )],
+            PhysicalTerm::WhiteNoise { density } => {
+                vec![param("noise density", "N", density, SiUnit::UTimesSqrtS)]
+            }
             PhysicalTerm::Quantization { coefficient } => vec![param(
                 "quantization coefficient",
                 "Q",
@@ -1297,7 +1294,10 @@ mod tests {
             Process::Drift { omega: f64::NAN },
         ] {
             let err = bad.resampled(0.01, 0.005).unwrap_err();
-            assert!(matches!(err, ContinuousTimeError::Refused { .. }), "{bad:?}");
+            assert!(
+                matches!(err, ContinuousTimeError::Refused { .. }),
+                "{bad:?}"
+            );
             assert!(err.to_string().contains("no continuous-time form"), "{err}");
         }
         assert_eq!(
