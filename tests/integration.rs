@@ -7,6 +7,7 @@ mod data;
 mod engine;
 mod errors;
 mod navigate;
+mod paper;
 mod report;
 mod select;
 mod support;
