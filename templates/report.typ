@@ -64,6 +64,8 @@
 = Provenance
 Reproduce with #raw(p.command).
 
+Run #report.run.date_utc (UTC) with driftlab #report.run.tool_version.
+
 Pipeline #raw(p.pipeline_file), blake3 #raw(p.pipeline_blake3).
 
 #if p.inputs.len() > 0 {
@@ -75,9 +77,13 @@ Pipeline #raw(p.pipeline_file), blake3 #raw(p.pipeline_blake3).
   )
 } else [No input files: every source is simulated.]
 
-#if p.cache_keys != none {
-  [Cache keys:]
-  list(..p.cache_keys.pairs().map(((k, v)) => [#raw(k): #raw(v)]))
+#if p.stages.len() > 0 {
+  set text(size: 7.5pt)
+  table(
+    columns: 5,
+    table.header[*stage*][*kind*][*version*][*cache key* (blake3)][*status*],
+    ..p.stages.map(s => (raw(s.id), s.kind, str(s.version), raw(s.key), s.status)).flatten(),
+  )
 }
 
 Stage versions: #report.run.stage_versions.pairs().map(((k, v)) => k + " " + str(v)).join(", ").

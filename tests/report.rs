@@ -255,6 +255,122 @@ fn demo_pdf_has_its_pages_captions_and_selected_models() {
     assert_eq!(named, 2, "one selected model per sensor type:\n{summary}");
 }
 
+/// The numbers of a JSON array.
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// The outage index of every point of a JSON array (`null` → `None`).
+fn memberships(v: &serde_json::Value) -> Vec<Option<u64>> {
+    v.as_array().unwrap().iter().map(|x| x.as_u64()).collect()
+}
+
+#[test]
+fn demo_navigation_figures_come_from_thinned_series_that_keep_every_outage_maximum() {
+    let (summary, out) = run_pipeline("demo.toml");
+    let drive = &summary["navigation"][0];
+    let windows: Vec<(f64, f64)> = drive["windows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| (w["start_s"].as_f64().unwrap(), w["end_s"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(windows.len(), 3);
+    // The reference track: at most 2000 points from (0, 0); along each outage its length
+    // matches the distance the evaluation measured on the geodetic reference.
+    let track = &drive["track"];
+    let (tt, north, east) = (
+        numbers(&track["time_s"]),
+        numbers(&track["north_m"]),
+        numbers(&track["east_m"]),
+    );
+    let outage = memberships(&track["outage"]);
+    assert!(tt.len() <= 2000 && tt.len() > 1000, "{} points", tt.len());
+    assert_eq!((north[0], east[0]), (0.0, 0.0));
+    let variants = drive["variants"].as_array().unwrap();
+    for m in variants[0]["outages"].as_array().unwrap() {
+        let k = m["index"].as_u64().unwrap();
+        let idx: Vec<usize> = (0..tt.len()).filter(|&i| outage[i] == Some(k)).collect();
+        let from = idx[0] - 1;
+        let length: f64 = (from..*idx.last().unwrap())
+            .map(|i| (north[i + 1] - north[i]).hypot(east[i + 1] - east[i]))
+            .sum();
+        let d = m["distance_m"].as_f64().unwrap();
+        assert!(
+            (length - d).abs() < 0.01 * d + 0.5,
+            "outage {k}: {length} m vs {d} m"
+        );
+    }
+    for v in variants {
+        let name = v["name"].as_str().unwrap();
+        let e = &v["error"];
+        let (t, h, o) = (
+            numbers(&e["time_s"]),
+            numbers(&e["horizontal_m"]),
+            memberships(&e["outage"]),
+        );
+        assert!(
+            t.len() <= 2000 && t.len() > 1000,
+            "{name}: {} points",
+            t.len()
+        );
+        let sol_t = numbers(&v["outage_track"]["time_s"]);
+        assert!(sol_t.len() <= 2000, "{name}: {}", sol_t.len());
+        for m in v["outages"].as_array().unwrap() {
+            let k = m["index"].as_u64().unwrap();
+            let (a, b) = windows[k as usize];
+            let inside: Vec<usize> = (0..t.len()).filter(|&i| o[i] == Some(k)).collect();
+            assert!(inside.iter().all(|&i| t[i] > a && t[i] <= b), "{name} {k}");
+            // Table 6's maximum and the error at the outage's end are points of the curve.
+            let peak = inside
+                .iter()
+                .copied()
+                .max_by(|&i, &j| h[i].total_cmp(&h[j]));
+            let peak = peak.unwrap();
+            assert_eq!(
+                h[peak],
+                m["max_horizontal_m"].as_f64().unwrap(),
+                "{name} {k}"
+            );
+            let end = m["end_time_s"].as_f64().unwrap();
+            let last = *inside.last().unwrap();
+            assert_eq!(t[last], end, "{name} {k}");
+            assert_eq!(h[last], m["end_horizontal_m"].as_f64().unwrap());
+            // The solution's track during the outage holds the epoch of largest error.
+            assert!(sol_t.contains(&t[peak]), "{name} {k}");
+        }
+    }
+    // Both figures are in the report, with units on their axes.
+    let report = report_json(out.path());
+    let figure = |slug: &str| {
+        report["sections"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|s| s["blocks"].as_array().unwrap())
+            .find(|b| b["slug"] == slug)
+            .unwrap_or_else(|| panic!("no figure {slug}"))
+            .clone()
+    };
+    let trajectory = figure("sim-mems-trajectory");
+    let svg = trajectory["svg"].as_str().unwrap();
+    assert!(svg.contains("east of the start [m]") && svg.contains("north of the start [m]"));
+    assert!(svg.contains("reference in outages"));
+    let error = figure("sim-mems-horizontal-error");
+    assert!(error["caption"].as_str().unwrap().contains("Fig. 15"));
+    let svg = error["svg"].as_str().unwrap();
+    assert!(
+        svg.contains("time since the filter start [s]") && svg.contains("horizontal error [m]")
+    );
+    for v in variants {
+        assert!(svg.contains(v["name"].as_str().unwrap()));
+    }
+}
+
 /// A small simulated pipeline: one gyro axis with known white noise and random walk.
 const SMALL: &str = r#"
 [pipeline]

@@ -9,3 +9,4 @@ pub mod ekf;
 pub mod error_model;
 pub mod mechanization;
 pub mod outage;
+pub mod series;

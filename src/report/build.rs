@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use crate::config::Pipeline;
-use crate::report::model::{Block, REPORT_SCHEMA, Report, RunInfo, Section};
+use crate::report::model::{Block, REPORT_SCHEMA, Report, RunInfo, Section, StageProvenance};
 use crate::report::plots::PlotError;
 use crate::report::provenance::{ProvenanceError, provenance};
 use crate::report::selection::choice_text;
@@ -92,15 +92,28 @@ fn unit_section(u: &UnitReport) -> Result<Section, PlotError> {
     })
 }
 
-/// The report of a run of `p`: `units` in pipeline order, `more` sections (e.g. navigation)
-/// after the comparison; `date_utc` is the run date, `stage_versions` name → algorithm
-/// version.
+/// The report of a run of `p` that did not go through the cache: [`build_with_stages`]
+/// without stage instances.
 pub fn build(
     p: &Pipeline,
     units: &[UnitReport],
     more: Vec<Section>,
     date_utc: String,
     stage_versions: BTreeMap<String, u32>,
+) -> Result<Report, BuildError> {
+    build_with_stages(p, units, more, date_utc, stage_versions, Vec::new())
+}
+
+/// The report of a run of `p`: `units` in pipeline order, `more` sections (e.g. navigation)
+/// after the comparison; `date_utc` is the run date, `stage_versions` name → algorithm
+/// version, `stages` the stage instances with their cache keys (shown in the provenance).
+pub fn build_with_stages(
+    p: &Pipeline,
+    units: &[UnitReport],
+    more: Vec<Section>,
+    date_utc: String,
+    stage_versions: BTreeMap<String, u32>,
+    stages: Vec<StageProvenance>,
 ) -> Result<Report, BuildError> {
     let mut sections = Vec::with_capacity(units.len() + 1 + more.len());
     for u in units {
@@ -124,7 +137,7 @@ pub fn build(
             stage_versions,
             units: units.iter().map(|u| u.id.to_owned()).collect(),
         },
-        provenance: provenance(p)?,
+        provenance: provenance(p, stages)?,
         sections,
     };
     report.number();

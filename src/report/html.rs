@@ -70,7 +70,9 @@ pub fn render(report: &Report, templates: Option<&Path>) -> Result<String, HtmlE
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::model::{Block, Cell, Column, Figure, Section, Table, test_report};
+    use crate::report::model::{
+        Block, Cell, Column, Figure, Section, StageProvenance, Table, test_report,
+    };
 
     fn report() -> Report {
         let mut t = Table::new(
@@ -106,6 +108,26 @@ mod tests {
         assert!(html.contains("<td class=\"num\" data-v=\"0.25\">0.2500</td>"));
         assert!(html.contains("Reproduce with <code>driftlab run p.toml</code>"));
         assert!(!html.contains("http://") && !html.contains("https://"));
+    }
+
+    #[test]
+    fn the_provenance_lists_the_stage_cache_keys_when_there_are_some() {
+        let mut r = report();
+        assert!(!render(&r, None).unwrap().contains("id=\"stages\""));
+        let key = "ab".repeat(32);
+        r.provenance.stages = vec![StageProvenance {
+            id: "characterise/u".into(),
+            kind: "characterise".into(),
+            version: 3,
+            key: key.clone(),
+            status: "cached".into(),
+        }];
+        let html = render(&r, None).unwrap();
+        assert!(html.contains("id=\"stages\""));
+        assert!(html.contains(&format!(
+            "<tr><td><code>characterise&#x2f;u</code></td><td>characterise</td><td class=\"num\" data-v=\"3\">3</td><td><code>{key}</code></td><td>cached</td></tr>"
+        )));
+        assert!(html.contains("Run 2024-06-30T12:00:00Z (UTC) with driftlab 0."));
     }
 
     #[test]

@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Version of the report document's layout; bump when a field changes meaning.
 pub const REPORT_SCHEMA: u32 = 1;
@@ -55,8 +55,24 @@ pub struct Provenance {
     pub parameters: serde_json::Value,
     /// The exact command that reproduces this run.
     pub command: String,
-    /// Stage → cache key (blake3 hex); `None` when the run did not go through the cache.
-    pub cache_keys: Option<BTreeMap<String, String>>,
+    /// Every stage instance with its cache key, in run order; empty when the report was not
+    /// built through the cache.
+    pub stages: Vec<StageProvenance>,
+}
+
+/// One stage instance and its cache entry.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StageProvenance {
+    /// The instance, e.g. `characterise/imu1`.
+    pub id: String,
+    /// The stage kind, e.g. `characterise`.
+    pub kind: String,
+    /// The version of the stage's algorithm (its `VERSION`).
+    pub version: u32,
+    /// The cache key, blake3 hex.
+    pub key: String,
+    /// What the engine did with it, e.g. `computed` or `cached`.
+    pub status: String,
 }
 
 /// One input data file.
@@ -325,7 +341,7 @@ pub(crate) fn test_report(sections: Vec<Section>) -> Report {
             inputs: Vec::new(),
             parameters: serde_json::Value::Null,
             command: "driftlab run p.toml".into(),
-            cache_keys: None,
+            stages: Vec::new(),
         },
         sections,
     }

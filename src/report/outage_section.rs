@@ -1,12 +1,20 @@
 //! The navigation section of the report: per drive, the paper's Table 6 (maximum horizontal
-//! error per outage and per filter variant, with their RMS, mean, maximum and % of distance)
-//! and the drift of each variant against time since the outage start.
+//! error per outage and per filter variant, with their RMS, mean, maximum and % of distance),
+//! the reference trajectory with the outages highlighted, the horizontal error of each
+//! variant against time with the outages shaded (the paper's Fig. 15) and the drift of each
+//! variant against time since the outage start.
+
+use std::ops::Range;
 
 use crate::report::figures::figure;
-use crate::report::model::{Block, Cell, Column, Section, Table};
+use crate::report::model::{Block, Cell, Column, Figure, Section, Table};
 use crate::report::navigation::SUMMARY_STATS;
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
 use crate::run::{DriveSummary, VariantSummary};
+
+/// Palette index of the reference track (black) and of its outage stretches (orange).
+const REFERENCE_COLOUR: usize = 6;
+const OUTAGE_COLOUR: usize = 5;
 
 /// The section of every drive.
 pub fn section(drives: &[DriveSummary]) -> Result<Section, PlotError> {
@@ -21,6 +29,12 @@ pub fn section(drives: &[DriveSummary]) -> Result<Section, PlotError> {
             });
         }
         blocks.push(Block::Table(table6(d)));
+        if !d.track.time_s.is_empty() {
+            blocks.push(Block::Figure(trajectory_figure(d)?));
+        }
+        if d.variants.iter().any(|v| !v.error.time_s.is_empty()) {
+            blocks.push(Block::Figure(error_figure(d)?));
+        }
         blocks.push(Block::Figure(drift_figure(d)?));
     }
     Ok(Section {
@@ -93,18 +107,117 @@ fn table6(d: &DriveSummary) -> Table {
     t
 }
 
+/// The runs of consecutive points inside one outage: (outage, index range).
+fn outage_runs(outage: &[Option<usize>]) -> Vec<(usize, Range<usize>)> {
+    let mut runs: Vec<(usize, Range<usize>)> = Vec::new();
+    for (i, o) in outage.iter().enumerate() {
+        let Some(k) = *o else { continue };
+        match runs.last_mut() {
+            Some((last, r)) if *last == k && r.end == i => r.end = i + 1,
+            _ => runs.push((k, i..i + 1)),
+        }
+    }
+    runs
+}
+
+/// A linear axis.
+fn linear(label: &str) -> PlotAxis {
+    PlotAxis {
+        label: label.into(),
+        log: false,
+    }
+}
+
+/// The reference's track, north against east (equal scales), each outage's stretch thick
+/// (from the point before it, so it starts at the outage start) and each variant's solution
+/// during the outages dashed.
+fn trajectory_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
+    let mut plot = Plot::new(
+        format!("trajectory {}", d.drive),
+        linear("east of the start [m]"),
+        linear("north of the start [m]"),
+    );
+    plot.equal_scale = true;
+    let t = &d.track;
+    plot.series.push(Series::new(
+        "reference",
+        &t.east_m,
+        &t.north_m,
+        REFERENCE_COLOUR,
+        Stroke::Solid,
+    ));
+    for (n, (_, r)) in outage_runs(&t.outage).into_iter().enumerate() {
+        let r = r.start.saturating_sub(1)..r.end;
+        plot.series.push(Series::new(
+            if n == 0 { "reference in outages" } else { "" },
+            &t.east_m[r.clone()],
+            &t.north_m[r],
+            OUTAGE_COLOUR,
+            Stroke::Thick,
+        ));
+    }
+    for (k, v) in d.variants.iter().enumerate() {
+        let s = &v.outage_track;
+        for (n, (_, r)) in outage_runs(&s.outage).into_iter().enumerate() {
+            plot.series.push(Series::new(
+                if n == 0 { v.name.as_str() } else { "" },
+                &s.east_m[r.clone()],
+                &s.north_m[r],
+                k,
+                Stroke::Dashed,
+            ));
+        }
+    }
+    figure(
+        format!("{}-trajectory", d.drive),
+        format!(
+            "Drive `{}`: reference trajectory, north against east in metres from its first epoch after the filter start (black), with the stretches of its {} GNSS outages highlighted (thick orange) and each filter variant's solution during them (dashed).",
+            d.drive,
+            d.windows.len()
+        ),
+        &plot,
+    )
+}
+
+/// Horizontal error of every variant against time since the filter start, outages shaded.
+fn error_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
+    let t0 = d.start.time_s;
+    let mut plot = Plot::new(
+        format!("horizontal error {}", d.drive),
+        linear("time since the filter start [s]"),
+        linear("horizontal error [m]"),
+    );
+    plot.spans = d
+        .windows
+        .iter()
+        .map(|w| (w.start_s - t0, w.end_s - t0))
+        .collect();
+    for (k, v) in d.variants.iter().enumerate() {
+        let time: Vec<f64> = v.error.time_s.iter().map(|t| t - t0).collect();
+        plot.series.push(Series::new(
+            v.name.as_str(),
+            &time,
+            &v.error.horizontal_m,
+            k,
+            Stroke::Solid,
+        ));
+    }
+    figure(
+        format!("{}-horizontal-error", d.drive),
+        format!(
+            "Drive `{}`: horizontal position error of each filter variant against time since the filter start, GNSS outages shaded (cf. the paper's Fig. 15).",
+            d.drive
+        ),
+        &plot,
+    )
+}
+
 /// Mean horizontal error over the outages against time since their start, per variant.
-fn drift_figure(d: &DriveSummary) -> Result<crate::report::model::Figure, PlotError> {
+fn drift_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
     let mut plot = Plot::new(
         format!("drift {}", d.drive),
-        PlotAxis {
-            label: "time since outage start [s]".into(),
-            log: false,
-        },
-        PlotAxis {
-            label: "horizontal error [m]".into(),
-            log: false,
-        },
+        linear("time since outage start [s]"),
+        linear("horizontal error [m]"),
     );
     for (k, v) in d.variants.iter().enumerate() {
         plot.series.push(Series::new(
@@ -130,4 +243,25 @@ fn drift_figure(d: &DriveSummary) -> Result<crate::report::model::Figure, PlotEr
         ),
         &plot,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outage_runs_split_at_every_change_of_window() {
+        let o = [
+            None,
+            Some(0),
+            Some(0),
+            None,
+            Some(1),
+            Some(1),
+            Some(2),
+            None,
+        ];
+        assert_eq!(outage_runs(&o), vec![(0, 1..3), (1, 4..6), (2, 6..7)]);
+        assert!(outage_runs(&[None, None]).is_empty());
+    }
 }

@@ -194,6 +194,37 @@ mod tests {
     }
 
     #[test]
+    fn the_stage_table_typesets_with_its_cache_keys() {
+        use crate::report::model::{StageProvenance, test_report};
+        let mut r = test_report(Vec::new());
+        let key = "0123456789abcdef".repeat(4);
+        r.provenance.stages = vec![StageProvenance {
+            id: "select/u".into(),
+            kind: "select".into(),
+            version: 2,
+            key: key.clone(),
+            status: "computed".into(),
+        }];
+        let pdf = render(&r, None).unwrap();
+        // The text layer, when poppler-utils is installed (CI installs it).
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.pdf");
+        std::fs::write(&path, &pdf).unwrap();
+        let Ok(out) = std::process::Command::new("pdftotext")
+            .arg(&path)
+            .arg("-")
+            .output()
+        else {
+            eprintln!("skipping the text check: `pdftotext` not installed");
+            return;
+        };
+        let text = String::from_utf8_lossy(&out.stdout).replace(char::is_whitespace, "");
+        for s in ["select/u", key.as_str(), "computed", "cachekey(blake3)"] {
+            assert!(text.contains(s), "{s} not in {text}");
+        }
+    }
+
+    #[test]
     fn only_embedded_fonts_are_known() {
         let families: Vec<&str> = FONTS.0.families().map(|(f, _)| f).collect();
         assert!(

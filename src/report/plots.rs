@@ -9,6 +9,11 @@ use plotters::prelude::*;
 /// Figure size [px] (the SVG has a `viewBox`, so it scales).
 const SIZE: (u32, u32) = (720, 430);
 
+/// Margin around the chart and the heights/widths of the x and y label areas [px].
+const MARGIN: u32 = 12;
+const X_LABEL_AREA: u32 = 44;
+const Y_LABEL_AREA: u32 = 72;
+
 /// Colour-blind-safe palette (Okabe–Ito, without yellow), cycled by [`Series::colour`].
 const PALETTE: [(u8, u8, u8); 7] = [
     (0, 114, 178),
@@ -40,6 +45,8 @@ pub struct PlotAxis {
 pub enum Stroke {
     Solid,
     Dashed,
+    /// A solid line twice as wide (highlighted stretches, e.g. outages on a track).
+    Thick,
     /// Markers only, no line.
     Markers,
 }
@@ -77,6 +84,8 @@ pub struct Plot {
     pub bands: Vec<Band>,
     /// Shaded x intervals [x units], e.g. outages on a time axis.
     pub spans: Vec<(f64, f64)>,
+    /// One x unit as long on the page as one y unit (maps, tracks); linear axes only.
+    pub equal_scale: bool,
 }
 
 impl Series {
@@ -107,6 +116,7 @@ impl Plot {
             series: Vec::new(),
             bands: Vec::new(),
             spans: Vec::new(),
+            equal_scale: false,
         }
     }
 
@@ -139,13 +149,18 @@ impl Plot {
             );
         let xr = range(xs.filter_map(tx)).ok_or("no finite x value to plot")?;
         let yr = range(ys.filter_map(ty)).ok_or("no finite y value to plot")?;
+        let (xr, yr) = if self.equal_scale {
+            equal_scale(xr, yr)
+        } else {
+            (xr, yr)
+        };
         let e = |e: DrawingAreaErrorKind<_>| e.to_string();
         let root = SVGBackend::with_string(out, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(e)?;
         let mut chart = ChartBuilder::on(&root)
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(72)
+            .margin(MARGIN)
+            .x_label_area_size(X_LABEL_AREA)
+            .y_label_area_size(Y_LABEL_AREA)
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
             .map_err(e)?;
         let (lx, ly) = (self.x.log, self.y.log);
@@ -202,6 +217,7 @@ impl Plot {
             let drawn = match s.stroke {
                 Stroke::Solid => chart.draw_series(LineSeries::new(pts, style)),
                 Stroke::Dashed => chart.draw_series(DashedLineSeries::new(pts, 7, 5, style)),
+                Stroke::Thick => chart.draw_series(LineSeries::new(pts, c.stroke_width(4))),
                 Stroke::Markers => {
                     chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
                 }
@@ -212,8 +228,9 @@ impl Plot {
                 if s.stroke == Stroke::Markers {
                     anno.legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
                 } else {
+                    let width = if s.stroke == Stroke::Thick { 4 } else { 2 };
                     anno.legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
                     });
                 }
             }
@@ -276,6 +293,19 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     }
     let pad = if hi > lo { 0.04 * (hi - lo) } else { 0.5 };
     Some((lo - pad, hi + pad))
+}
+
+/// The x and y ranges widened about their centres so that a unit of either spans as many
+/// pixels of the plotting area (the figure less its margins and label areas).
+fn equal_scale(x: (f64, f64), y: (f64, f64)) -> ((f64, f64), (f64, f64)) {
+    let w = f64::from(SIZE.0 - 2 * MARGIN - Y_LABEL_AREA);
+    let h = f64::from(SIZE.1 - 2 * MARGIN - X_LABEL_AREA);
+    let per_px = ((x.1 - x.0) / w).max((y.1 - y.0) / h);
+    let widen = |r: (f64, f64), px: f64| {
+        let (c, half) = (0.5 * (r.0 + r.1), 0.5 * per_px * px);
+        (c - half, c + half)
+    };
+    (widen(x, w), widen(y, h))
 }
 
 /// How many tick labels to ask for: one per decade on log axes, else ten.
@@ -373,6 +403,42 @@ mod tests {
         let empty = Plot::new("e", p.x.clone(), p.y.clone());
         let err = empty.to_svg().unwrap_err();
         assert!(err.to_string().contains("plot `e`: no finite x value"));
+    }
+
+    #[test]
+    fn equal_scales_give_both_axes_the_same_metres_per_pixel() {
+        // A 100 m × 100 m square in the 624 px × 362 px plotting area: the y range stays,
+        // the x range widens to 100 × 624 / 362 m about its centre.
+        let (x, y) = equal_scale((0.0, 100.0), (-50.0, 50.0));
+        assert_eq!(y, (-50.0, 50.0));
+        let half = 50.0 * 624.0 / 362.0;
+        assert!((x.0 - (50.0 - half)).abs() < 1e-9 && (x.1 - (50.0 + half)).abs() < 1e-9);
+        // A long east-west track: x stays, y widens.
+        let (x, y) = equal_scale((0.0, 1000.0), (0.0, 10.0));
+        assert_eq!(x, (0.0, 1000.0));
+        assert!(((y.1 - y.0) - 1000.0 * 362.0 / 624.0).abs() < 1e-9);
+        assert!((y.0 + y.1 - 10.0).abs() < 1e-9);
+        let mut p = Plot::new(
+            "track",
+            PlotAxis {
+                label: "east [m]".into(),
+                log: false,
+            },
+            PlotAxis {
+                label: "north [m]".into(),
+                log: false,
+            },
+        );
+        p.equal_scale = true;
+        p.series.push(Series::new(
+            "in outage",
+            &[0.0, 10.0],
+            &[0.0, 5.0],
+            0,
+            Stroke::Thick,
+        ));
+        let svg = p.to_svg().unwrap();
+        assert!(svg.contains("stroke-width=\"4\"") && svg.contains("in outage"));
     }
 
     #[test]

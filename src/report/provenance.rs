@@ -1,12 +1,13 @@
 //! The provenance block of a report: the pipeline's hash, every input file with its content
-//! hash, the resolved parameters and the command that reproduces the run.
+//! hash, the resolved parameters, the stage instances with their cache keys and the command
+//! that reproduces the run.
 
 use std::path::{Path, PathBuf};
 
 use crate::cache::file_hash::hash_file_contents;
 use crate::config::Pipeline;
 use crate::config::pipeline::{CalibrationSource, ImuSource};
-use crate::report::model::{InputFile, Provenance};
+use crate::report::model::{InputFile, Provenance, StageProvenance};
 
 /// Why an input could not be hashed.
 #[derive(Debug, thiserror::Error)]
@@ -87,8 +88,12 @@ fn command(p: &Pipeline) -> String {
     cmd
 }
 
-/// The provenance of a run of `p` (cache keys are filled by the cache engine when present).
-pub fn provenance(p: &Pipeline) -> Result<Provenance, ProvenanceError> {
+/// The provenance of a run of `p` whose stage instances and cache keys are `stages` (empty
+/// when the run did not go through the cache).
+pub fn provenance(
+    p: &Pipeline,
+    stages: Vec<StageProvenance>,
+) -> Result<Provenance, ProvenanceError> {
     let mut inputs = Vec::new();
     for (unit, role, path) in input_files(p) {
         let fail = |message: String| ProvenanceError {
@@ -113,6 +118,6 @@ pub fn provenance(p: &Pipeline) -> Result<Provenance, ProvenanceError> {
         inputs,
         parameters: parameters(p),
         command: command(p),
-        cache_keys: None,
+        stages,
     })
 }

@@ -3,7 +3,7 @@
 //! another unit's results. Writes per (drive, variant) `solution.csv`, `outages.csv` and `drift.csv`, per
 //! drive the variant comparison `navigation.csv`, and `navigation.json` for all drives.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::RunError;
 use super::unit::{Artefact, UnitResults};
@@ -14,6 +14,7 @@ use crate::config::pipeline::{
 use crate::nav::outage::{
     Alignment, Consistency, DriftCurve, OutageMetrics, OutageSummary, OutageWindow, Reference,
 };
+use crate::nav::series::{ErrorSeries, FIGURE_POINTS, PlanarTrack, error_series, reference_track};
 use crate::report::navigation as report;
 use crate::stages::navigate::{
     DriveData, DriveRun, ModelSource, NavigateError, StartReport, VariantModel, build_model,
@@ -21,7 +22,7 @@ use crate::stages::navigate::{
 };
 
 /// One variant on one drive, as summarised.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct VariantSummary {
     pub name: String,
     pub states: usize,
@@ -35,6 +36,10 @@ pub struct VariantSummary {
     pub consistency_all: Option<Consistency>,
     /// Horizontal error against time since the outage start.
     pub curve: DriftCurve,
+    /// Horizontal error against time, at most [`FIGURE_POINTS`] points (for figures).
+    pub error: ErrorSeries,
+    /// The solution during the outages on the axes of the drive's `track` (for figures).
+    pub outage_track: PlanarTrack,
 }
 
 /// One drive, as summarised.
@@ -46,6 +51,9 @@ pub struct DriveSummary {
     pub source: String,
     pub start: StartReport,
     pub windows: Vec<OutageWindow>,
+    /// The reference's horizontal track from the filter start, at most [`FIGURE_POINTS`]
+    /// points (for figures).
+    pub track: PlanarTrack,
     pub variants: Vec<VariantSummary>,
     /// Text of the variant comparison (also in `summary.txt`).
     #[serde(skip)]
@@ -194,15 +202,28 @@ fn drive(
         report::comparison_table(&run).to_text().into_bytes(),
     ));
     let text = report::text(&d.unit, &source, &run);
-    Ok((summary(d, source, run, text), files))
+    let end_s = run
+        .variants
+        .iter()
+        .filter_map(|v| v.solution.epochs.last().map(|e| e.time_s))
+        .fold(run.start.time_s, f64::max);
+    let track = reference_track(&data.reference, run.start.time_s, end_s, &run.windows);
+    Ok((summary(d, source, run, &track, text), files))
 }
 
-fn summary(d: &DriveSpec, source: String, run: DriveRun, text: String) -> DriveSummary {
+fn summary(
+    d: &DriveSpec,
+    source: String,
+    run: DriveRun,
+    track: &PlanarTrack,
+    text: String,
+) -> DriveSummary {
     DriveSummary {
         drive: d.unit.clone(),
         source,
         start: run.start,
         windows: run.windows,
+        track: track.thinned(FIGURE_POINTS),
         variants: run
             .variants
             .into_iter()
@@ -217,6 +238,8 @@ fn summary(d: &DriveSpec, source: String, run: DriveRun, text: String) -> DriveS
                 consistency_outages: v.report.consistency_outages,
                 consistency_all: v.report.consistency_all,
                 curve: v.report.curve,
+                error: error_series(&v.report.samples, FIGURE_POINTS),
+                outage_track: track.solution_in_outages(&v.report.samples, FIGURE_POINTS),
             })
             .collect(),
         text,
