@@ -446,7 +446,11 @@ mod tests {
         assert_eq!((&back.time_s, &back.outage), (&t.time_s, &t.outage));
         for (a, b) in [(&back.north_m, &t.north_m), (&back.east_m, &t.east_m)] {
             assert_eq!(a.len(), b.len());
-            assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs()));
+            assert!(
+                a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs())
+            );
         }
     }
 }
