@@ -71,7 +71,7 @@ pub fn render(report: &Report, templates: Option<&Path>) -> Result<String, HtmlE
 mod tests {
     use super::*;
     use crate::report::model::{
-        Block, Cell, Column, Figure, Section, StageProvenance, Table, test_report,
+        Block, Cell, Column, Figure, Section, Table, test_report, test_stage,
     };
 
     fn report() -> Report {
@@ -115,13 +115,7 @@ mod tests {
         let mut r = report();
         assert!(!render(&r, None).unwrap().contains("id=\"stages\""));
         let key = "ab".repeat(32);
-        r.provenance.stages = vec![StageProvenance {
-            id: "characterise/u".into(),
-            kind: "characterise".into(),
-            version: 3,
-            key: key.clone(),
-            status: "cached".into(),
-        }];
+        r.provenance.stages = vec![test_stage("characterise", 3, &key, "cached")];
         let html = render(&r, None).unwrap();
         assert!(html.contains("id=\"stages\""));
         assert!(html.contains(&format!(

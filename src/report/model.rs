@@ -347,6 +347,18 @@ pub(crate) fn test_report(sections: Vec<Section>) -> Report {
     }
 }
 
+/// The stage instance `<kind>/u` of `kind` at `version` with cache key `key`.
+#[cfg(test)]
+pub(crate) fn test_stage(kind: &str, version: u32, key: &str, status: &str) -> StageProvenance {
+    StageProvenance {
+        id: format!("{kind}/u"),
+        kind: kind.into(),
+        version,
+        key: key.into(),
+        status: status.into(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -195,16 +195,10 @@ mod tests {
 
     #[test]
     fn the_stage_table_typesets_with_its_cache_keys() {
-        use crate::report::model::{StageProvenance, test_report};
+        use crate::report::model::{test_report, test_stage};
         let mut r = test_report(Vec::new());
         let key = "0123456789abcdef".repeat(4);
-        r.provenance.stages = vec![StageProvenance {
-            id: "select/u".into(),
-            kind: "select".into(),
-            version: 2,
-            key: key.clone(),
-            status: "computed".into(),
-        }];
+        r.provenance.stages = vec![test_stage("select", 2, &key, "computed")];
         let pdf = render(&r, None).unwrap();
         // The text layer, when poppler-utils is installed (CI installs it).
         let dir = tempfile::tempdir().unwrap();
