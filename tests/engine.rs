@@ -285,6 +285,7 @@ fn demo_outputs(jobs: &str) -> BTreeMap<String, String> {
                 .filter(|l| {
                     !l.contains("filter_s")
                         && !l.contains("date_utc")
+                        && !l.contains("\"status\": \"computed ")
                         && !l.contains("filter run")
                         && !l.contains("written:")
                 })

@@ -18,6 +18,7 @@ use crate::io::position::{PositionFileSpec, read_positions};
 use crate::nav::outage::{
     Alignment, Consistency, DriftCurve, OutageMetrics, OutageSummary, OutageWindow, Reference,
 };
+use crate::nav::series::{ErrorSeries, FIGURE_POINTS, PlanarTrack, error_series, reference_track};
 use crate::report::navigation as report;
 use crate::stages::characterise::ChannelResult;
 use crate::stages::navigate::{
@@ -41,6 +42,10 @@ pub struct VariantSummary {
     pub consistency_all: Option<Consistency>,
     /// Horizontal error against time since the outage start.
     pub curve: DriftCurve,
+    /// Horizontal error against time, at most [`FIGURE_POINTS`] points (for figures).
+    pub error: ErrorSeries,
+    /// The solution during the outages on the axes of the drive's `track` (for figures).
+    pub outage_track: PlanarTrack,
 }
 
 /// One drive, as summarised.
@@ -52,6 +57,9 @@ pub struct DriveSummary {
     pub source: String,
     pub start: StartReport,
     pub windows: Vec<OutageWindow>,
+    /// The reference's horizontal track from the filter start, at most [`FIGURE_POINTS`]
+    /// points (for figures).
+    pub track: PlanarTrack,
     pub variants: Vec<VariantSummary>,
     /// Text of the variant comparison (also in `summary.txt`).
     #[serde(skip)]
@@ -73,6 +81,8 @@ pub(super) struct VariantOutcome {
     pub source: String,
     pub start: StartReport,
     pub windows: Vec<OutageWindow>,
+    /// The reference's horizontal track over this variant's solution (for figures).
+    pub track: PlanarTrack,
     pub variant: VariantSummary,
 }
 
@@ -185,6 +195,12 @@ pub(super) fn navigate(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outpu
     let run = navigate_drive(data, &ctx.unit(drive).nav, vec![model], &windows)
         .map_err(|e| fail(drive, e))?;
     let v = run.variants.into_iter().next().expect("one variant ran");
+    let end_s = v
+        .solution
+        .epochs
+        .last()
+        .map_or(run.start.time_s, |e| e.time_s.max(run.start.time_s));
+    let track = reference_track(&data.reference, run.start.time_s, end_s, &run.windows);
     let dir = format!("{drive}/navigation/{filter}");
     let files = [
         ("solution.csv", report::solution_table(&v)),
@@ -195,6 +211,7 @@ pub(super) fn navigate(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outpu
         source: source.clone(),
         start: run.start,
         windows: run.windows,
+        track: track.thinned(FIGURE_POINTS),
         variant: VariantSummary {
             name: v.model.name,
             states: v.model.model.n_states(),
@@ -206,6 +223,8 @@ pub(super) fn navigate(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outpu
             consistency_outages: v.report.consistency_outages,
             consistency_all: v.report.consistency_all,
             curve: v.report.curve,
+            error: error_series(&v.report.samples, FIGURE_POINTS),
+            outage_track: track.solution_in_outages(&v.report.samples, FIGURE_POINTS),
         },
     });
     for (name, table) in files {
@@ -229,6 +248,7 @@ pub(crate) fn drives(ctx: &Ctx<'_>) -> Result<Vec<DriveSummary>, RunError> {
                 source: o.source,
                 start: o.start,
                 windows: o.windows,
+                track: o.track,
                 variants: vec![o.variant],
                 text: String::new(),
             }),

@@ -1,15 +1,15 @@
 //! The `report` stage: the report model built from every unit's results and the drives,
 //! rendered as `report.json`, `tables/*.csv` and the HTML/PDF documents.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::navigation::drives;
 use super::{Ctx, RunError};
 use crate::cache::timestamp::now_utc;
 use crate::engine::outputs::Outputs;
-use crate::engine::plan::{Kind, Subject};
+use crate::engine::plan::Kind;
 use crate::report::build::{BuildError, UnitReport, build};
+use crate::report::model::StageProvenance;
 use crate::report::outage_section::section as outage_section;
 use crate::report::output::files;
 use crate::stages::calibrate::CalibrationResult;
@@ -23,7 +23,8 @@ struct UnitResults {
     selection: Option<ModelSelection>,
 }
 
-/// `report`: build and render the report; the provenance lists every other stage's key.
+/// `report`: build and render the report; the provenance lists every other stage with its
+/// cache key and when it was computed.
 pub(super) fn report(ctx: &Ctx<'_>) -> Result<Outputs, RunError> {
     let p = ctx.p;
     let spec = p.report.as_ref().expect("planned with [report]");
@@ -58,16 +59,24 @@ pub(super) fn report(ctx: &Ctx<'_>) -> Result<Outputs, RunError> {
         .filter(|k| **k != Kind::Report)
         .map(|k| (k.name().to_owned(), k.version()))
         .collect();
-    let mut model = build(p, &units, more, now_utc(), versions)?;
-    let keys: BTreeMap<String, String> = ctx
+    let stages: Vec<StageProvenance> = ctx
         .plan
         .stages
         .iter()
         .enumerate()
-        .filter(|(_, s)| !matches!((s.kind, &s.subject), (Kind::Report, Subject::Pipeline)))
-        .filter_map(|(i, s)| Some((s.id.clone(), ctx.results.record(i)?.key)))
+        .filter(|(_, s)| s.kind != Kind::Report)
+        .filter_map(|(i, s)| {
+            let record = ctx.results.record(i)?;
+            Some(StageProvenance {
+                id: s.id.clone(),
+                kind: s.kind.name().to_owned(),
+                version: s.kind.version(),
+                key: record.key,
+                status: format!("computed {}", record.finished_at),
+            })
+        })
         .collect();
-    model.provenance.cache_keys = Some(keys);
+    let model = build(p, &units, more, now_utc(), versions, stages)?;
     let mut out = Outputs::new(&());
     for (path, bytes) in files(&model, spec, Path::new(""))? {
         out.file(path.to_string_lossy().replace('\\', "/"), bytes);
