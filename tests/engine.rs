@@ -266,6 +266,39 @@ fn a_changed_static_file_reruns_what_reads_it_and_nothing_else() {
     assert!(explain.contains("file:$data/a.csv"), "{explain}");
 }
 
+#[test]
+fn a_failed_stage_stops_the_run_or_with_keep_going_only_what_reads_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    std::fs::write(dir.path().join("p.toml"), FILE_UNITS).unwrap();
+    write_log(&dir.path().join("b.csv"), 2);
+    // Unit a's log has a bad cell on line 100.
+    write_log(&dir.path().join("a.csv"), 1);
+    let a = dir.path().join("a.csv");
+    let text = std::fs::read_to_string(&a).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    lines[99] = lines[99].replacen(",", ",x", 1);
+    std::fs::write(&a, lines.join("\n") + "\n").unwrap();
+    let o = dl(dir.path(), &cache, &["run", "p.toml", "-j", "1"]);
+    let (_, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("stage ingest/a/static failed") && err.contains("a.csv:100"),
+        "{err}"
+    );
+    // Depth 0 ran (both ingests), then the run stopped: nothing of b's beyond its ingest.
+    assert_eq!(counts(&err), [1, 0, 1, 5], "{err}");
+    assert!(!dir.path().join("out/summary.json").exists());
+    let o = dl(dir.path(), &cache, &["run", "p.toml", "--keep-going"]);
+    let (_, err) = texts(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert_eq!(ran(&err), ["characterise/b", "select/b"], "{err}");
+    // b's ingest came from the cache; a's three stages and the comparison were skipped.
+    assert_eq!(counts(&err), [2, 1, 1, 3], "{err}");
+    assert!(dir.path().join("out/b/ranking.csv").is_file());
+    assert!(!dir.path().join("out/a").exists());
+}
+
 /// Every output of a demo run with `--jobs N` (timings removed), by relative path.
 fn demo_outputs(jobs: &str) -> BTreeMap<String, String> {
     let (dir, _) = workspace(&repo().join("pipelines/demo.toml"));
