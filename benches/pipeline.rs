@@ -38,10 +38,14 @@ fn main() {
     for (name, file, cold_runs) in pipelines {
         let out = dir.path().join(name);
         let mut n = 0;
-        time(&format!("{name}: cold run (fresh cache)"), cold_runs, || {
-            n += 1;
-            run_once(&file, &dir.path().join(format!("{name}-cache-{n}")), &out);
-        });
+        time(
+            &format!("{name}: cold run (fresh cache)"),
+            cold_runs,
+            || {
+                n += 1;
+                run_once(&file, &dir.path().join(format!("{name}-cache-{n}")), &out);
+            },
+        );
         let cache = dir.path().join(format!("{name}-cache-{n}"));
         time(&format!("{name}: warm re-run (all cached)"), 9, || {
             run_once(&file, &cache, &out)

@@ -19,6 +19,8 @@ mod validate;
 mod wv_input;
 
 #[cfg(test)]
+mod reference_tests;
+#[cfg(test)]
 mod robustness_tests;
 
 use std::path::{Path, PathBuf};
