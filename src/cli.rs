@@ -72,15 +72,8 @@ pub enum Command {
     /// `driftlab run p.toml --only select/imu1 --dry-run`, `driftlab run p.toml --force report`
     #[command(after_long_help = EXIT_CODES)]
     Run {
-        /// The pipeline file (TOML); the embedded demo when omitted.
-        pipeline: Option<PathBuf>,
-        /// Write outputs here instead of the pipeline's `output` folder.
-        #[arg(short, long, value_name = "DIR")]
-        output: Option<PathBuf>,
         #[command(flatten)]
-        source: SourceArgs,
-        #[command(flatten)]
-        cache: CacheArgs,
+        target: Target,
         /// Run only the stages matching PATTERN (and those they read), no summary.
         #[arg(long, value_name = "PATTERN")]
         only: Vec<String>,
@@ -160,19 +153,26 @@ pub enum Command {
     /// Example: `driftlab report pipelines/adis16405.toml --format html`
     #[command(after_long_help = EXIT_CODES)]
     Report {
-        /// The pipeline file (TOML); the embedded demo when omitted.
-        pipeline: Option<PathBuf>,
+        #[command(flatten)]
+        target: Target,
         /// Formats to render, comma-separated: html, pdf (default: the pipeline's).
         #[arg(long, value_name = "LIST", value_delimiter = ',')]
         format: Vec<String>,
-        /// Write outputs here instead of the pipeline's `output` folder.
-        #[arg(short, long, value_name = "DIR")]
-        output: Option<PathBuf>,
-        #[command(flatten)]
-        source: SourceArgs,
-        #[command(flatten)]
-        cache: CacheArgs,
     },
+}
+
+/// The pipeline a run or a report is about, where its outputs go, and what changes it.
+#[derive(Debug, clap::Args)]
+pub struct Target {
+    /// The pipeline file (TOML); the embedded demo when omitted.
+    pub pipeline: Option<PathBuf>,
+    /// Write outputs here instead of the pipeline's `output` folder.
+    #[arg(short, long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub source: SourceArgs,
+    #[command(flatten)]
+    pub cache: CacheArgs,
 }
 
 /// Where the cache is.

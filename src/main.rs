@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use driftlab::cache::PipelineLock;
-use driftlab::cli::{Cli, Command, SourceArgs};
+use driftlab::cli::{CacheArgs, Cli, Command, SourceArgs, Target};
 use driftlab::config::pipeline::{ReportFormat, ReportSpec};
 use driftlab::config::{self, ConfigError, Pipeline};
 use driftlab::engine::inspect::{self, State};
@@ -36,10 +36,7 @@ fn main() -> ExitCode {
             Err(e) => config_failure(e),
         },
         Command::Run {
-            pipeline,
-            output,
-            source,
-            cache,
+            target,
             only,
             force,
             force_all,
@@ -47,11 +44,10 @@ fn main() -> ExitCode {
             jobs,
             keep_going,
         } => {
-            let p = match load(pipeline.as_deref(), &source, output) {
-                Ok(p) => p,
+            let (p, at) = match located(&target) {
+                Ok(x) => x,
                 Err(code) => return code,
             };
-            let at = Locations::new(pipeline.as_deref(), cache.dir());
             let opts = RunOptions {
                 only,
                 force,
@@ -63,15 +59,9 @@ fn main() -> ExitCode {
             };
             run(&p, &at, &opts)
         }
-        Command::Report {
-            pipeline,
-            format,
-            output,
-            source,
-            cache,
-        } => {
-            let mut p = match load(pipeline.as_deref(), &source, output) {
-                Ok(p) => p,
+        Command::Report { target, format } => {
+            let (mut p, at) = match located(&target) {
+                Ok(x) => x,
                 Err(code) => return code,
             };
             let spec = p.report.get_or_insert_with(|| ReportSpec {
@@ -95,7 +85,6 @@ fn main() -> ExitCode {
                 }
                 spec.formats = formats;
             }
-            let at = Locations::new(pipeline.as_deref(), cache.dir());
             let opts = RunOptions {
                 only: vec!["report".into()],
                 cached_inputs_only: true,
@@ -108,11 +97,10 @@ fn main() -> ExitCode {
             source,
             cache,
         } => {
-            let p = match load(Some(&pipeline), &source, None) {
-                Ok(p) => p,
+            let (p, at) = match located_file(pipeline, source, cache) {
+                Ok(x) => x,
                 Err(code) => return code,
             };
-            let at = Locations::new(Some(&pipeline), cache.dir());
             match inspect::status(&p, &at) {
                 Ok(rows) => {
                     print!("{}", inspect::status_text(&rows));
@@ -131,11 +119,10 @@ fn main() -> ExitCode {
             source,
             cache,
         } => {
-            let p = match load(Some(&pipeline), &source, None) {
-                Ok(p) => p,
+            let (p, at) = match located_file(pipeline, source, cache) {
+                Ok(x) => x,
                 Err(code) => return code,
             };
-            let at = Locations::new(Some(&pipeline), cache.dir());
             match inspect::explain(&p, &at, &stage) {
                 Ok(t) => {
                     print!("{t}");
@@ -186,6 +173,26 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// The pipeline of `t` and where its cache and lock file are.
+fn located(t: &Target) -> Result<(Pipeline, Locations), ExitCode> {
+    let p = load(t.pipeline.as_deref(), &t.source, t.output.clone())?;
+    Ok((p, Locations::new(t.pipeline.as_deref(), t.cache.dir())))
+}
+
+/// [`located`] for a verb that needs a pipeline file and writes no outputs.
+fn located_file(
+    pipeline: PathBuf,
+    source: SourceArgs,
+    cache: CacheArgs,
+) -> Result<(Pipeline, Locations), ExitCode> {
+    located(&Target {
+        pipeline: Some(pipeline),
+        output: None,
+        source,
+        cache,
+    })
 }
 
 /// Load the pipeline (the embedded demo without a path), with the output folder override.
