@@ -117,6 +117,26 @@ pub enum ImuSource {
 }
 
 impl UnitSpec {
+    /// Whether the unit's calibration corrects its static (`true`) or its dynamic log.
+    pub fn calibrates(&self, static_log: bool) -> bool {
+        self.calibration.as_ref().is_some_and(|c| {
+            if static_log {
+                c.apply_static
+            } else {
+                c.apply_dynamic
+            }
+        })
+    }
+
+    /// The unit's simulated calibration run, whose deterministic errors its simulated logs
+    /// carry.
+    pub fn simulated_calibration(&self) -> Option<&CalibrationRunSpec> {
+        match &self.calibration.as_ref()?.source {
+            CalibrationSource::Simulated(run) => Some(run),
+            CalibrationSource::File { .. } => None,
+        }
+    }
+
     /// How many sources (IMU, GNSS, reference) the unit declares.
     pub fn source_count(&self) -> usize {
         usize::from(self.static_log.is_some())

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::outputs::{Results, record_files};
+use super::outputs::{Results, object_files, record_files};
 use super::plan::Plan;
 use super::progress::{Outcome, Progress, summary as progress_summary};
 use super::{EngineError, Locations, keys::keys, lock_reason, open_store};
@@ -204,10 +204,9 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
                     let t = Instant::now();
                     let r = execute(&ctx, s).and_then(|out| {
                         let wall = t.elapsed().as_secs_f64();
-                        let files = out.files.clone();
                         let objects = out.into_objects();
                         let record = store.put(&keys[i], &objects, wall)?;
-                        for (rel, bytes) in &files {
+                        for (rel, bytes) in object_files(&objects) {
                             write_output(&p.output, rel, bytes)?;
                         }
                         results.ran(i, record, objects);

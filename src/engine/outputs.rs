@@ -74,6 +74,15 @@ impl Outputs {
     }
 }
 
+/// The output files among a stage's objects: (relative path, bytes).
+pub(crate) fn object_files(
+    objects: &BTreeMap<String, Vec<u8>>,
+) -> impl Iterator<Item = (&str, &[u8])> {
+    objects
+        .iter()
+        .filter_map(|(name, b)| Some((name.strip_prefix(FILES)?, b.as_slice())))
+}
+
 /// The output files a run record names: (relative path, object hash).
 pub(crate) fn record_files(record: &RunRecord) -> impl Iterator<Item = (&str, &str)> {
     record

@@ -8,9 +8,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 
 use crate::config::Pipeline;
-use crate::config::pipeline::{
-    CalibrationSource, DriveSource, FilterErrors, ImuSource, NavigationSpec, UnitSpec,
-};
+use crate::config::pipeline::{DriveSource, FilterErrors, ImuSource, NavigationSpec, UnitSpec};
 use crate::report::provenance::input_files;
 
 /// What a stage instance does, in execution order.
@@ -296,16 +294,9 @@ impl Builder<'_> {
         let mut static_ingest = None;
         for (role, source) in [(Role::Static, &u.static_log), (Role::Dynamic, &u.dynamic)] {
             let Some(source) = source else { continue };
-            let applied = u.calibration.as_ref().is_some_and(|c| {
-                let simulated_errors = matches!(source, ImuSource::Simulated(_))
-                    && matches!(c.source, CalibrationSource::Simulated(_));
-                simulated_errors
-                    || if role == Role::Static {
-                        c.apply_static
-                    } else {
-                        c.apply_dynamic
-                    }
-            });
+            let simulated_errors =
+                matches!(source, ImuSource::Simulated(_)) && u.simulated_calibration().is_some();
+            let applied = simulated_errors || u.calibrates(role == Role::Static);
             let deps = if applied {
                 calibrate.into_iter().collect()
             } else {

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use super::{Ctx, ImuSourceSummary, LoadedLog, RunError};
-use crate::config::pipeline::{CalibrationSource, ImuSource, ModelsSpec, UnitSpec};
+use crate::config::pipeline::{ImuSource, ModelsSpec, UnitSpec};
 use crate::engine::outputs::Outputs;
 use crate::engine::plan::Role;
 use crate::imu_log::Sensor;
@@ -38,32 +38,31 @@ pub(super) fn calibrate(_ctx: &Ctx<'_>, u: &UnitSpec) -> Result<Outputs, RunErro
     Ok(out)
 }
 
+/// The IMU source of `role` (static or dynamic) of unit `u`.
+fn imu_source(u: &UnitSpec, role: Role) -> &ImuSource {
+    match role {
+        Role::Static => u.static_log.as_ref(),
+        _ => u.dynamic.as_ref(),
+    }
+    .expect("planned for declared sources")
+}
+
 /// The IMU log of `role` (static or dynamic) of unit `u`: read or simulated, with the
 /// simulated calibration errors of a simulated unit, and calibrated when the pipeline asks;
 /// loaded once per run.
 pub(super) fn imu_log(ctx: &Ctx<'_>, u: &UnitSpec, role: Role) -> Result<Arc<LoadedLog>, RunError> {
     ctx.logs
         .get_or_try(&format!("{}/{}", u.id, role.name()), || {
-            let source = match role {
-                Role::Static => u.static_log.as_ref(),
-                _ => u.dynamic.as_ref(),
-            }
-            .expect("planned for declared sources");
+            let source = imu_source(u, role);
             tracing::info!(unit = %u.id, role = role.name(), "ingesting");
             let (mut log, checks) = load_imu(source)?;
             // A simulated log of a unit whose calibration run is simulated too has that
             // unit's deterministic errors (the calibration then removes them).
-            if let (ImuSource::Simulated(_), Some(spec)) = (source, &u.calibration)
-                && let CalibrationSource::Simulated(run) = &spec.source
-            {
+            if let (ImuSource::Simulated(_), Some(run)) = (source, u.simulated_calibration()) {
                 run.accel.distort(Sensor::Accel, &mut log);
                 run.gyro.distort(Sensor::Gyro, &mut log);
             }
-            let apply = u.calibration.as_ref().is_some_and(|c| match role {
-                Role::Static => c.apply_static,
-                _ => c.apply_dynamic,
-            });
-            if apply {
+            if u.calibrates(role == Role::Static) {
                 let result: CalibrationResult = ctx
                     .maybe(&format!("calibrate/{}", u.id))?
                     .expect("a unit with a calibration has a calibrate stage");
@@ -82,11 +81,7 @@ pub(super) fn ingest(ctx: &Ctx<'_>, u: &UnitSpec, role: Role) -> Result<Outputs,
         Role::Static | Role::Dynamic => {
             let loaded = imu_log(ctx, u, role)?;
             let (log, checks) = &*loaded;
-            let source = match role {
-                Role::Static => u.static_log.as_ref(),
-                _ => u.dynamic.as_ref(),
-            }
-            .expect("planned for declared sources");
+            let source = imu_source(u, role);
             let (origin, channels) = match source {
                 ImuSource::File {
                     spec,
@@ -101,10 +96,7 @@ pub(super) fn ingest(ctx: &Ctx<'_>, u: &UnitSpec, role: Role) -> Result<Outputs,
                     channel_stats(log, None, None),
                 ),
             };
-            let calibrated = u.calibration.as_ref().is_some_and(|c| match role {
-                Role::Static => c.apply_static,
-                _ => c.apply_dynamic,
-            });
+            let calibrated = u.calibrates(role == Role::Static);
             Ok(Outputs::new(&ImuSourceSummary {
                 role: role.name().to_owned(),
                 origin,
