@@ -165,7 +165,7 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
         .num_threads(opts.jobs.unwrap_or(0))
         .build()
         .expect("a thread pool");
-    let ctx = Ctx::new(p, &plan, &results);
+    let ctx = Ctx::new(p, &plan, &results, &hasher);
     let progress = Progress::new(count);
     let mut outcomes: Vec<Option<Outcome>> = vec![None; plan.stages.len()];
     for i in 0..plan.stages.len() {

@@ -5,9 +5,9 @@
 use std::collections::BTreeMap;
 
 use crate::config::Pipeline;
-use crate::report::model::{Block, REPORT_SCHEMA, Report, RunInfo, Section, StageProvenance};
+use crate::report::model::{Block, Provenance, REPORT_SCHEMA, Report, RunInfo, Section};
 use crate::report::plots::PlotError;
-use crate::report::provenance::{ProvenanceError, provenance};
+use crate::report::provenance::ProvenanceError;
 use crate::report::selection::choice_text;
 use crate::report::{comparison, figures, tables};
 use crate::stages::calibrate::CalibrationResult;
@@ -98,14 +98,14 @@ fn unit_section(u: &UnitReport) -> Result<Section, PlotError> {
 
 /// The report of a run of `p`: `units` in pipeline order, `more` sections (e.g. navigation)
 /// after the comparison; `date_utc` is the run date, `stage_versions` name → algorithm
-/// version, `stages` the stage instances with their cache keys (shown in the provenance).
+/// version, `provenance` the run's (see [`provenance`](crate::report::provenance::provenance)).
 pub fn build(
     p: &Pipeline,
     units: &[UnitReport],
     more: Vec<Section>,
     date_utc: String,
     stage_versions: BTreeMap<String, u32>,
-    stages: Vec<StageProvenance>,
+    provenance: Provenance,
 ) -> Result<Report, BuildError> {
     let mut sections = Vec::with_capacity(units.len() + 1 + more.len());
     for u in units {
@@ -129,7 +129,7 @@ pub fn build(
             stage_versions,
             units: units.iter().map(|u| u.id.to_owned()).collect(),
         },
-        provenance: provenance(p, stages)?,
+        provenance,
         sections,
     };
     report.number();

@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::cache::file_hash::hash_file_contents;
 use crate::config::Pipeline;
 use crate::config::pipeline::{CalibrationSource, ImuSource};
 use crate::report::model::{InputFile, Provenance, StageProvenance};
@@ -91,11 +90,12 @@ fn command(p: &Pipeline) -> String {
     cmd
 }
 
-/// The provenance of a run of `p` whose stage instances and cache keys are `stages` (empty
-/// when the run did not go through the cache).
+/// The provenance of a run of `p` whose stage instances and cache keys are `stages`; input
+/// files are hashed by `hash_file` (the run's memoised hasher, which has already read them).
 pub fn provenance(
     p: &Pipeline,
     stages: Vec<StageProvenance>,
+    hash_file: impl Fn(&Path) -> Result<String, String>,
 ) -> Result<Provenance, ProvenanceError> {
     let mut inputs = Vec::new();
     for (unit, role, path) in input_files(p) {
@@ -103,7 +103,7 @@ pub fn provenance(
             path: path.clone(),
             message,
         };
-        let blake3 = hash_file_contents(&path).map_err(|e| fail(e.to_string()))?;
+        let blake3 = hash_file(&path).map_err(fail)?;
         let bytes = std::fs::metadata(&path)
             .map_err(|e| fail(e.to_string()))?
             .len();

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::cache::CacheError;
+use crate::cache::{CacheError, FileHasher};
 use crate::config::Pipeline;
 use crate::config::pipeline::UnitSpec;
 use crate::engine::outputs::{Memo, Outputs, ResultError, Results};
@@ -163,6 +163,8 @@ pub struct Ctx<'a> {
     pub p: &'a Pipeline,
     pub plan: &'a Plan,
     pub results: &'a Results<'a>,
+    /// The run's file hasher (memoised: input files the keys hashed are not read again).
+    pub hasher: &'a FileHasher,
     /// Ingested (calibrated) IMU logs by `unit/role`.
     pub(crate) logs: Memo<LoadedLog>,
     /// Drive data (and how it was obtained) by drive unit.
@@ -171,11 +173,17 @@ pub struct Ctx<'a> {
 
 impl<'a> Ctx<'a> {
     /// A context with empty memos.
-    pub fn new(p: &'a Pipeline, plan: &'a Plan, results: &'a Results<'a>) -> Self {
+    pub fn new(
+        p: &'a Pipeline,
+        plan: &'a Plan,
+        results: &'a Results<'a>,
+        hasher: &'a FileHasher,
+    ) -> Self {
         Ctx {
             p,
             plan,
             results,
+            hasher,
             logs: Memo::default(),
             drives: Memo::default(),
         }

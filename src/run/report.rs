@@ -12,6 +12,7 @@ use crate::report::build::{BuildError, UnitReport, build};
 use crate::report::model::StageProvenance;
 use crate::report::outage_section::section as outage_section;
 use crate::report::output::files;
+use crate::report::provenance::provenance;
 use crate::stages::calibrate::CalibrationResult;
 use crate::stages::characterise::ChannelResult;
 use crate::stages::select::ModelSelection;
@@ -76,7 +77,11 @@ pub(super) fn report(ctx: &Ctx<'_>) -> Result<Outputs, RunError> {
             })
         })
         .collect();
-    let model = build(p, &units, more, now_utc(), versions, stages)?;
+    let provenance = provenance(p, stages, |path| {
+        ctx.hasher.hash_file(path).map_err(|e| e.to_string())
+    })
+    .map_err(BuildError::from)?;
+    let model = build(p, &units, more, now_utc(), versions, provenance)?;
     let mut out = Outputs::new(&());
     for (path, bytes) in files(&model, spec, Path::new(""))? {
         out.file(path.to_string_lossy().replace('\\', "/"), bytes);
