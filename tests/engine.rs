@@ -378,7 +378,12 @@ fn a_run_killed_mid_stage_leaves_the_cache_valid_and_the_next_run_finishes_the_r
     let runs = cache.join("runs");
     let t0 = Instant::now();
     loop {
-        let n = std::fs::read_dir(&runs).map_or(0, |d| d.count());
+        // Finished records only, not a record's temporary file being written.
+        let n = std::fs::read_dir(&runs).map_or(0, |d| {
+            d.filter_map(Result::ok)
+                .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                .count()
+        });
         if n >= 5 {
             break;
         }
