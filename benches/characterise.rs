@@ -6,7 +6,7 @@ use driftlab::config;
 use driftlab::imu_log::{Axis, ChannelId, Sensor};
 use driftlab::sim::simulate_model;
 use driftlab::sim::static_log::{AxisSpec, StaticSpec, simulate_static};
-use driftlab::stages::characterise::characterise;
+use driftlab::stages::characterise;
 use driftlab::stochastic::acf::{GmFitOptions, acf_and_gauss_markov_fit};
 use driftlab::stochastic::allan::{AllanOptions, allan_variance};
 use driftlab::stochastic::process::Process;

@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use driftlab::config;
-use driftlab::stages::ingest::load_imu;
+use driftlab::stages::load_imu;
 
 #[path = "support/timing.rs"]
 mod timing;

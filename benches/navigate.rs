@@ -15,7 +15,7 @@ use driftlab::nav::outage::{Alignment, OutageWindow, Reference};
 use driftlab::sim::trajectory::{
     AxisError, GnssSpec, ImuErrors, ImuSampling, TrajectorySpec, simulate_drive,
 };
-use driftlab::stages::navigate::{DriveData, ModelSource, build_model, navigate};
+use driftlab::stages::{DriveData, FilterInput, ModelSource, build_model, filter_variant, prepare};
 use driftlab::stochastic::process::Process;
 
 #[path = "support/timing.rs"]
@@ -114,8 +114,9 @@ fn main() {
     drive0708();
 }
 
-/// drive0708 through the navigation stage with a 39-state explicit layout (the publisher's
-/// outage scheme), timed as a whole: increments, start, filter and evaluation.
+/// drive0708 through the drive and navigation stages' numerics with a 39-state explicit
+/// layout (the publisher's outage scheme), timed as a whole: increments, start, filter and
+/// evaluation.
 fn drive0708() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     if !root.join("../shared/data/dynamic/drive0708").is_dir() {
@@ -127,8 +128,8 @@ fn drive0708() {
     let unit = &p.units[0];
     let nav = p.navigation.as_ref().expect("navigation");
     assert_eq!(nav.drives[0].source, DriveSource::Recorded);
-    let (imu, _) = driftlab::stages::ingest::load_imu(unit.dynamic.as_ref().expect("dynamic"))
-        .expect("IMU log");
+    let (imu, _) =
+        driftlab::stages::load_imu(unit.dynamic.as_ref().expect("dynamic")).expect("IMU log");
     let (gnss, _) = driftlab::io::position::read_positions(unit.gnss.as_ref().expect("gnss"))
         .expect("GNSS log");
     let (reference, _) =
@@ -146,7 +147,7 @@ fn drive0708() {
         unit: "car",
         characterisation: None,
         selection: None,
-        static_log: None,
+        static_stats: None,
         simulated: None,
     };
     let variant = build_model(&filter, &source).expect("layout");
@@ -165,8 +166,15 @@ fn drive0708() {
         })
         .collect();
     time("drive0708, 39 states, whole stage", 7, || {
-        std::hint::black_box(
-            navigate(&data, &unit.nav, vec![variant.clone()], &windows).expect("navigate"),
-        );
+        let start = prepare(&data, &unit.nav, &windows).expect("start");
+        let input = FilterInput {
+            init: &start.init,
+            increments: &start.increments,
+            gnss: &data.gnss,
+            reference: &data.reference,
+            alignment: data.alignment,
+            windows: &windows,
+        };
+        std::hint::black_box(filter_variant(&input, &unit.nav, variant.clone()).expect("navigate"));
     });
 }

@@ -8,7 +8,8 @@
 use std::path::Path;
 
 use driftlab::config::{self, LoadOptions};
-use driftlab::engine::{Locations, RunOptions, run};
+use driftlab::engine::{Locations, RunOptions};
+use driftlab::run;
 
 #[path = "support/timing.rs"]
 mod timing;

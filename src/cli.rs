@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use crate::config::LoadOptions;
+use crate::config::pipeline::ReportFormat;
 
 use clap::{Parser, Subcommand};
 
@@ -157,7 +158,7 @@ pub enum Command {
         target: Target,
         /// Formats to render, comma-separated: html, pdf (default: the pipeline's).
         #[arg(long, value_name = "LIST", value_delimiter = ',')]
-        format: Vec<String>,
+        format: Vec<ReportFormat>,
     },
 }
 

@@ -116,13 +116,14 @@ pub enum Timebase {
     /// No time column: sample k is at `t0_s + k · dt_s`.
     Uniform { t0_s: f64, dt_s: f64 },
     /// One time stamp per sample [s], strictly increasing after ingestion checks.
-    Stamped(Vec<f64>),
+    Stamped(#[serde(with = "crate::float_bytes")] Vec<f64>),
 }
 
 /// One channel's samples, in the SI rate unit of its sensor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Channel {
     pub id: ChannelId,
+    #[serde(with = "crate::float_bytes")]
     pub values: Vec<f64>,
 }
 

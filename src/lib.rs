@@ -4,29 +4,58 @@
 //!
 //! ```text
 //! pipeline.toml ─ config (parse + validate, spans kept) ─► Pipeline
-//!   └─► run: for every unit and source, the ingest stage reads a file (io) or simulates
-//!       a log (sim) into an SI ImuLog / PositionLog, checks it, and summarises it
-//!       └─► summary.json / summary.txt in the output folder (atomic writes)
+//!   └─► engine::run::<stages::Stages>: plan the stage instances (one per kind, unit and
+//!       filter variant), key each by content, take what the cache holds, run the rest
+//!       depth by depth in parallel:
+//!         calibrate ─► ingest (file via io, or sim) ─► characterise ─► select / evaluate
+//!         ─► joint, compare;  ingest ─► drive ─► navigate (nav)  ─►  report (report)
+//!   └─► every stage's artefacts, summary.json / summary.txt and the lock file, written
+//!       atomically into the output folder
 //! ```
 //!
-//! Numerics (`stochastic`, `sim`) are pure: slices in, structs out. `io` is the only module
-//! that touches polars. The library API serves the binary and the tests; it is not stable.
+//! Layers, each importing only those below it: the numerics (`stochastic`, `calibration`,
+//! `nav`, `sim`; pure: slices in, structs out) and the in-memory logs (`imu_log`,
+//! `position_log`); `config` (the typed pipeline); `io` (the only module that touches
+//! polars); `cache`; `engine` (generic over the stage kinds); `stages` (one file per kind:
+//! plan, body, typed result, writers); `report` (the document, reading typed stage results).
+//!
+//! The public API is what the binary, the integration tests and the benchmarks use: loading
+//! a pipeline ([`config`]), running and inspecting it ([`run`], [`engine`]), the numerics,
+//! and the stage entry points the benchmarks time. It is not stable.
 
-pub mod atomic_write;
+mod atomic_write;
 pub mod cache;
+mod calendar;
 pub mod calibration;
 pub mod cli;
 pub mod config;
+mod display;
 pub mod engine;
+mod float_bytes;
 pub mod imu_log;
 pub mod io;
 pub mod nav;
 pub mod position_log;
-pub mod report;
-pub mod run;
+mod report;
 pub mod sim;
 pub mod stages;
-pub mod static_str;
+mod static_str;
 pub mod stochastic;
+mod suggest;
 #[cfg(test)]
 mod test_data;
+
+use config::Pipeline;
+use engine::{EngineError, Locations, RunOptions, RunOutcome};
+
+/// Run pipeline `p` with driftlab's stage kinds (see [`engine::run`]).
+///
+/// # Errors
+/// See [`EngineError`]; failing stages are in [`RunOutcome::errors`].
+pub fn run(
+    p: &Pipeline,
+    at: &Locations,
+    opts: &RunOptions,
+) -> Result<RunOutcome<stages::Stages>, EngineError> {
+    engine::run::<stages::Stages>(p, at, opts)
+}

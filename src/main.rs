@@ -8,9 +8,8 @@ use driftlab::cache::PipelineLock;
 use driftlab::cli::{CacheArgs, Cli, Command, SourceArgs, Target};
 use driftlab::config::pipeline::{ReportFormat, ReportSpec};
 use driftlab::config::{self, ConfigError, Pipeline};
-use driftlab::engine::inspect::{self, State};
-use driftlab::engine::{self, EngineError, Locations, RunOptions};
-use driftlab::run::RunError;
+use driftlab::engine::{self, Catalogue, EngineError, Failure, Locations, RunOptions, State};
+use driftlab::stages::{StageError, Stages};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -19,7 +18,7 @@ fn main() -> ExitCode {
         Command::Check { pipeline, source } => match config::load(&pipeline, &source.options()) {
             Ok(p) => {
                 let sources: usize = p.units.iter().map(|u| u.source_count()).sum();
-                let stages = engine::plan::Plan::new(&p).stages.len();
+                let stages = Stages::plan(&p).stages.len();
                 println!(
                     "{}: valid — pipeline `{}`, {} unit{}, {} source{}, {} stage{}",
                     pipeline.display(),
@@ -70,20 +69,7 @@ fn main() -> ExitCode {
                 templates: None,
             });
             if !format.is_empty() {
-                let mut formats = Vec::new();
-                for f in &format {
-                    match f.trim() {
-                        "html" => formats.push(ReportFormat::Html),
-                        "pdf" => formats.push(ReportFormat::Pdf),
-                        other => {
-                            eprintln!(
-                                "error: unknown report format `{other}` (allowed: html, pdf)"
-                            );
-                            return ExitCode::from(2);
-                        }
-                    }
-                }
-                spec.formats = formats;
+                spec.formats = format;
             }
             let opts = RunOptions {
                 only: vec!["report".into()],
@@ -101,9 +87,9 @@ fn main() -> ExitCode {
                 Ok(x) => x,
                 Err(code) => return code,
             };
-            match inspect::status(&p, &at) {
+            match engine::status::<Stages>(&p, &at) {
                 Ok(rows) => {
-                    print!("{}", inspect::status_text(&rows));
+                    print!("{}", engine::status_text(&rows));
                     if rows.iter().all(|r| r.state == State::Fresh) {
                         ExitCode::SUCCESS
                     } else {
@@ -123,7 +109,7 @@ fn main() -> ExitCode {
                 Ok(x) => x,
                 Err(code) => return code,
             };
-            match inspect::explain(&p, &at, &stage) {
+            match engine::explain::<Stages>(&p, &at, &stage) {
                 Ok(t) => {
                     print!("{t}");
                     ExitCode::SUCCESS
@@ -137,7 +123,7 @@ fn main() -> ExitCode {
             source,
         } => match load(Some(&pipeline), &source, None) {
             Ok(p) => {
-                print!("{}", inspect::dag(&p, dot));
+                print!("{}", engine::dag::<Stages>(&p, dot));
                 ExitCode::SUCCESS
             }
             Err(code) => code,
@@ -164,7 +150,7 @@ fn main() -> ExitCode {
                     Err(e) => return engine_failure(e.into()),
                 }
             }
-            match inspect::gc(&dir, &locks) {
+            match engine::gc(&dir, &locks) {
                 Ok(r) => {
                     println!("{}: {r}", dir.display());
                     ExitCode::SUCCESS
@@ -221,7 +207,7 @@ fn load(
 /// Run the engine and render its outcome: the summary on stdout, progress and failures on
 /// stderr.
 fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> ExitCode {
-    let outcome = match engine::run(p, at, opts) {
+    let outcome = match driftlab::run(p, at, opts) {
         Ok(o) => o,
         Err(e) => return engine_failure(e),
     };
@@ -240,29 +226,22 @@ fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> ExitCode {
     ExitCode::from(code)
 }
 
-fn run_code(e: &RunError) -> u8 {
+/// The exit code of a failed stage (see `cli::EXIT_CODES`).
+fn run_code(e: &Failure<StageError>) -> u8 {
     match e {
-        RunError::Input(_) => 3,
-        RunError::Analysis(_)
-        | RunError::Calibration { .. }
-        | RunError::Selection { .. }
-        | RunError::Evaluation { .. }
-        | RunError::Joint(_)
-        | RunError::Navigation { .. } => 5,
-        RunError::Output { .. }
-        | RunError::ReportBuild(_)
-        | RunError::ReportRender(_)
-        | RunError::Cache(_)
-        | RunError::Result(_) => 4,
+        Failure::Stage(StageError::Input(_)) => 3,
+        Failure::Stage(StageError::Analysis(_)) => 5,
+        Failure::Stage(StageError::Report(_) | StageError::Result(_))
+        | Failure::Cache(_)
+        | Failure::Output(_) => 4,
     }
 }
 
 fn engine_failure(e: EngineError) -> ExitCode {
     let code = match &e {
-        EngineError::Cache(_) => 4,
+        EngineError::Cache(_) | EngineError::Output(_) => 4,
         EngineError::UnknownStage { .. } => 2,
         EngineError::NotCached { .. } => 6,
-        EngineError::Run(r) => run_code(r),
     };
     eprintln!("{:?}", miette::Report::new(e));
     ExitCode::from(code)

@@ -10,15 +10,24 @@ use crate::stochastic::wavelet::{WaveletVariance, WvKind};
 /// `../shared/data` relative to the package root.
 pub(crate) const DATA_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
 
+/// Whether a missing data set fails the test instead of skipping it: CI (`.ci/run`) sets
+/// `DRIFTLAB_REQUIRE_DATA=1`, since CI always has `../shared/data`.
+pub(crate) fn data_required() -> bool {
+    std::env::var_os("DRIFTLAB_REQUIRE_DATA").is_some_and(|v| !v.is_empty() && v != "0")
+}
+
 /// The path of `relative` inside the data folder, or `None` (after printing why the test
-/// is skipped) when the folder is absent.
+/// is skipped) when the folder or the file is absent; a panic instead under
+/// [`data_required`].
 pub(crate) fn data_file(test: &str, relative: &str) -> Option<PathBuf> {
-    let dir = Path::new(DATA_DIR);
-    if !dir.is_dir() {
-        eprintln!("skipping {test}: ../shared/data not found at {DATA_DIR}");
-        return None;
+    let path = Path::new(DATA_DIR).join(relative);
+    if path.exists() {
+        return Some(path);
     }
-    Some(dir.join(relative))
+    let why = format!("{test}: {} not found", path.display());
+    assert!(!data_required(), "{why}, and DRIFTLAB_REQUIRE_DATA is set");
+    eprintln!("skipping {why}");
+    None
 }
 
 /// Header and rows of a comma-separated file (gzip-compressed if its name ends in .gz),

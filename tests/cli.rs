@@ -1,6 +1,6 @@
 //! The command line as a user meets it: help, check, run, and the located error messages.
 
-use crate::support::{channel, driftlab, num, repo, texts};
+use crate::support::{channel, driftlab, num, repo, shared_data, texts};
 
 #[test]
 fn help_teaches_verbs_and_exit_codes() {
@@ -13,7 +13,7 @@ fn help_teaches_verbs_and_exit_codes() {
 }
 
 #[test]
-fn check_accepts_every_shipped_pipeline_without_data_where_it_needs_none() {
+fn check_accepts_every_shipped_pipeline() {
     let o = driftlab(repo(), &["check", "pipelines/demo.toml"]);
     let (out, err) = texts(&o);
     assert!(o.status.success(), "{out}{err}");
@@ -21,6 +21,24 @@ fn check_accepts_every_shipped_pipeline_without_data_where_it_needs_none() {
         out.contains("valid — pipeline `demo`, 1 unit, 1 source"),
         "{out}"
     );
+    let have_data = shared_data("check_accepts_every_shipped_pipeline (data pipelines)").is_some();
+    let mut files: Vec<_> = std::fs::read_dir(repo().join("pipelines"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 8, "{files:?}");
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap();
+        if text.contains("data_root") && !have_data {
+            continue;
+        }
+        let o = driftlab(repo(), &["check", file.to_str().unwrap()]);
+        let (out, err) = texts(&o);
+        assert!(o.status.success(), "{}: {out}{err}", file.display());
+        assert!(out.contains(": valid — pipeline `"), "{out}");
+    }
 }
 
 #[test]

@@ -109,7 +109,7 @@ fn drive0708_repeats_rotation_and_rtk_fixes() {
     )
     .unwrap();
     let source = p.units[0].dynamic.as_ref().unwrap();
-    let (log, _) = driftlab::stages::ingest::load_imu(source).unwrap();
+    let (log, _) = driftlab::stages::load_imu(source).unwrap();
     let driftlab::imu_log::Timebase::Stamped(t) = &log.time else {
         panic!("drive0708 has time stamps")
     };

@@ -137,7 +137,7 @@ fn a_changed_filter_parameter_reruns_that_filter_and_the_report_only() {
     let (dir, _) = workspace(&repo().join("pipelines/demo.toml"));
     let cache = dir.path().join("cache");
     let (_, c) = run_ok(dir.path(), &cache, &["run", "p.toml", "-o", "out"]);
-    assert_eq!(c[0], 7);
+    assert_eq!(c[0], 8);
     // Edit the pipeline file: status names what changed, explain shows only that change.
     let file = dir.path().join("p.toml");
     let text = std::fs::read_to_string(&file).unwrap();
@@ -159,7 +159,7 @@ fn a_changed_filter_parameter_reruns_that_filter_and_the_report_only() {
         status.contains("fresh    navigate/sim-mems/standard"),
         "{status}"
     );
-    assert!(status.contains("5 fresh, 2 stale, 0 missing"), "{status}");
+    assert!(status.contains("6 fresh, 2 stale, 0 missing"), "{status}");
     let o = dl(
         dir.path(),
         &cache,
@@ -177,7 +177,7 @@ fn a_changed_filter_parameter_reruns_that_filter_and_the_report_only() {
     assert!(changes[0].contains("turn_on_bias_sd[0]"), "{explain}");
     let (again, c) = run_ok(dir.path(), &cache, &["run", "p.toml", "-o", "out"]);
     assert_eq!(again, ["navigate/sim-mems/extended", "report"]);
-    assert_eq!(c, [2, 5, 0, 0]);
+    assert_eq!(c, [2, 6, 0, 0]);
     // An override is recorded in the lock file.
     let set = "outages.convergence_s=100";
     let (_, c) = run_ok(
@@ -477,7 +477,7 @@ fn status_dag_dry_run_only_force_gc_and_report_from_the_cache() {
     // Before any run: everything missing (exit 1), the report refuses (exit 6).
     let o = dl(dir.path(), &cache, &["status", "p.toml"]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(texts(&o).0.contains("0 fresh, 0 stale, 7 missing"));
+    assert!(texts(&o).0.contains("0 fresh, 0 stale, 8 missing"));
     let o = dl(dir.path(), &cache, &["report", "p.toml", "-o", "out"]);
     let (_, err) = texts(&o);
     assert_eq!(o.status.code(), Some(6), "{err}");
@@ -495,7 +495,7 @@ fn status_dag_dry_run_only_force_gc_and_report_from_the_cache() {
     );
     let (_, err) = texts(&o);
     assert!(o.status.success());
-    assert!(err.contains("dry run: 7 of 7 stages would run"), "{err}");
+    assert!(err.contains("dry run: 8 of 8 stages would run"), "{err}");
     assert!(!dir.path().join("out").exists());
     // --only runs the stage and what it reads, nothing downstream, and no summary.
     let (only, _) = run_ok(
@@ -545,4 +545,36 @@ fn status_dag_dry_run_only_force_gc_and_report_from_the_cache() {
     let (_, err) = texts(&o);
     assert_eq!(o.status.code(), Some(2));
     assert!(err.contains("no stage matches `selekt`") && err.contains("select/sim-mems"));
+}
+
+/// `text` with blake3 hashes (keys: 64 hex digits; shortened input hashes: 12) masked.
+fn masked(text: &str) -> String {
+    let mut out = String::new();
+    for word in text.split_inclusive(|c: char| !c.is_ascii_hexdigit()) {
+        let hex = word.trim_end_matches(|c: char| !c.is_ascii_hexdigit());
+        let tail = &word[hex.len()..];
+        match hex.len() {
+            64 => out.push_str("[key]"),
+            12 if hex.chars().any(|c| c.is_ascii_digit()) => out.push_str("[hash]"),
+            _ => out.push_str(hex),
+        }
+        out.push_str(tail);
+    }
+    out
+}
+
+#[test]
+fn status_explain_and_dag_print_what_they_printed_before() {
+    let (dir, _) = workspace(&repo().join("pipelines/demo.toml"));
+    let cache = dir.path().join("cache");
+    let out = |args: &[&str]| masked(&texts(&dl(dir.path(), &cache, args)).0);
+    insta::assert_snapshot!("dag", out(&["dag", "p.toml"]));
+    insta::assert_snapshot!("dag_dot", out(&["dag", "p.toml", "--dot"]));
+    insta::assert_snapshot!("status_before_a_run", out(&["status", "p.toml"]));
+    run_ok(dir.path(), &cache, &["run", "p.toml", "-o", "out"]);
+    insta::assert_snapshot!("status_after_a_run", out(&["status", "p.toml"]));
+    insta::assert_snapshot!(
+        "explain_select",
+        out(&["explain", "p.toml", "select/sim-mems"])
+    );
 }

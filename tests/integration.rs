@@ -6,6 +6,7 @@ mod cli;
 mod data;
 mod engine;
 mod errors;
+mod layout;
 mod navigate;
 mod paper;
 mod report;

@@ -15,9 +15,7 @@ fn have(tool: &str, test: &str) -> bool {
         .output()
         .is_ok_and(|o| o.status.success());
     if !found {
-        eprintln!(
-            "skipping {test}: `{tool}` not installed (apt-get install chromium poppler-utils)"
-        );
+        crate::support::skip_without(tool, test);
     }
     found
 }

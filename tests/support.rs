@@ -8,18 +8,36 @@ pub fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `../shared/data` beside the repository, or `None` (with a message) when it is absent.
+/// Whether `variable` is set to something other than empty or `0`.
+fn flag(variable: &str) -> bool {
+    std::env::var_os(variable).is_some_and(|v| !v.is_empty() && v != "0")
+}
+
+/// `../shared/data` beside the repository, or `None` (with a message) when it is absent —
+/// a failure instead when `DRIFTLAB_REQUIRE_DATA` is set (CI always has the data).
 pub fn shared_data(test: &str) -> Option<PathBuf> {
     let p = repo().join("../shared/data");
     if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipping {test}: ../shared/data not found at {}",
-            p.display()
-        );
-        None
+        return Some(p);
     }
+    let why = format!("{test}: ../shared/data not found at {}", p.display());
+    assert!(
+        !flag("DRIFTLAB_REQUIRE_DATA"),
+        "{why}, and DRIFTLAB_REQUIRE_DATA is set"
+    );
+    eprintln!("skipping {why}");
+    None
+}
+
+/// Say that `test` skips because the external program `tool` is missing — or fail when
+/// `DRIFTLAB_REQUIRE_TOOLS` is set (CI installs them).
+pub fn skip_without(tool: &str, test: &str) {
+    let why = format!("{test}: `{tool}` not installed (apt-get install chromium poppler-utils)");
+    assert!(
+        !flag("DRIFTLAB_REQUIRE_TOOLS"),
+        "{why}, and DRIFTLAB_REQUIRE_TOOLS is set"
+    );
+    eprintln!("skipping {why}");
 }
 
 /// Run `driftlab` with arguments in `dir`, with a cache of its own (removed afterwards)

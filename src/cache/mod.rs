@@ -28,7 +28,7 @@
 //!
 //! Every file is written with [`crate::atomic_write::write_atomic`] (temporary file beside
 //! the target, fsync, rename), so an object or record is either complete or absent; a run
-//! killed mid-write leaves only a `.NAME.tmp-PID` file, which nothing reads and
+//! killed mid-write leaves only a `.NAME.tmp-XXXXXX` file, which nothing reads and
 //! [`Store::gc`] removes.
 
 mod cache_lock;

@@ -14,7 +14,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::sync::{Condvar, Mutex, PoisonError};
 
 use serde::{Deserialize, Serialize};
 
@@ -212,20 +211,20 @@ impl Store {
         let hash = hash_bytes(bytes);
         let size = bytes.len() as u64;
         let path = self.object_path(&hash)?;
-        one_writer(&path, || match check_object(&path, &hash, Some(size))? {
-            Check::Intact => Ok(()),
+        match check_object(&path, &hash, Some(size))? {
+            Check::Intact => {}
             Check::Missing | Check::Corrupt => {
                 write_atomic(&path, bytes).map_err(|source| CacheError::Write {
                     path: path.clone(),
                     source,
-                })
+                })?;
             }
-        })?;
+        }
         Ok(OutputRef { hash, size })
     }
 
-    /// The bytes of object `hash`, verified. A corrupt object is removed (exclusive lock)
-    /// and reported as [`CacheError::CorruptObject`]; an absent one as
+    /// The bytes of object `hash`, verified: a corrupt object is reported as
+    /// [`CacheError::CorruptObject`] (the next write of it replaces it), an absent one as
     /// [`CacheError::MissingObject`].
     pub fn read_object(&self, hash: &str) -> Result<Vec<u8>, CacheError> {
         let path = self.object_path(hash)?;
@@ -241,7 +240,6 @@ impl Store {
         };
         let actual = hash_bytes(&bytes);
         if actual != hash {
-            self.discard(&path)?;
             return Err(CacheError::CorruptObject {
                 hash: hash.to_owned(),
                 actual,
@@ -252,8 +250,9 @@ impl Store {
     }
 
     /// The run record of `key` if the stage is cached: the record parses and every output
-    /// object exists with the right hash. A corrupt object or record is removed (exclusive
-    /// lock) so the stage is recomputed; with a shared lock it is only reported as a miss.
+    /// object exists with the right hash. A corrupt object or record is a miss: the stage is
+    /// recomputed and [`Store::put`] replaces it (atomically, so concurrent readers see the
+    /// old or the new file, never a removal in between).
     pub fn get(&self, key: &str) -> Result<Option<RunRecord>, CacheError> {
         let path = self.run_path(key)?;
         let bytes = match std::fs::read(&path) {
@@ -265,27 +264,19 @@ impl Store {
             Ok(r) if r.format == RECORD_FORMAT => r,
             // Another layout (older/newer driftlab): a miss; `put` will replace it.
             Ok(_) => return Ok(None),
-            Err(_) => {
-                self.discard(&path)?;
-                return Ok(None);
-            }
+            Err(_) => return Ok(None),
         };
         let consistent = record.key == key
             && record.kind == record.key_doc.kind
             && record.outputs.values().all(|o| super::is_hash(&o.hash));
         if !consistent {
-            self.discard(&path)?;
             return Ok(None);
         }
         for out in record.outputs.values() {
             let obj = self.object_path(&out.hash)?;
             match check_object(&obj, &out.hash, Some(out.size))? {
                 Check::Intact => {}
-                Check::Missing => return Ok(None),
-                Check::Corrupt => {
-                    self.discard(&obj)?;
-                    return Ok(None);
-                }
+                Check::Missing | Check::Corrupt => return Ok(None),
             }
         }
         Ok(Some(record))
@@ -317,7 +308,7 @@ impl Store {
         };
         let path = self.run_path(key.hex())?;
         let json = serde_json::to_vec_pretty(&record).expect("a run record always serialises");
-        one_writer(&path, || write_atomic(&path, &json)).map_err(|source| CacheError::Write {
+        write_atomic(&path, &json).map_err(|source| CacheError::Write {
             path: path.clone(),
             source,
         })?;
@@ -337,7 +328,7 @@ impl Store {
     }
 
     /// Remove every object not in `keep`, every run record that names an object not in
-    /// `keep` (or does not parse), leftover temporary files (`.NAME.tmp-PID` of a killed
+    /// `keep` (or does not parse), leftover temporary files (`.NAME.tmp-XXXXXX` of a killed
     /// run) and the contents of `tmp/`. Exclusive lock only: no run can be writing.
     pub fn gc(&self, keep: &BTreeSet<String>) -> Result<GcReport, CacheError> {
         self.require_exclusive("gc")?;
@@ -403,20 +394,6 @@ impl Store {
                 operation,
             }),
         }
-    }
-
-    /// Remove a corrupt file so it is recomputed; only with the exclusive lock.
-    fn discard(&self, path: &Path) -> Result<(), CacheError> {
-        if self.mode() != LockMode::Exclusive {
-            return Ok(());
-        }
-        one_writer(path, || match std::fs::remove_file(path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(CacheError::Remove {
-                path: path.to_owned(),
-                source: e,
-            }),
-            _ => Ok(()),
-        })
     }
 
     /// Remove a file or a whole folder; its size in bytes.
@@ -501,32 +478,6 @@ fn disk_size(path: &Path) -> u64 {
         .unwrap_or(0)
 }
 
-/// Paths being written or removed by some thread of this process. `write_atomic` names
-/// its temporary file after the process id, so two threads writing the same object (two
-/// stages with identical outputs) must take turns; distinct paths proceed in parallel.
-static BUSY: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
-static FREED: Condvar = Condvar::new();
-
-fn one_writer<R>(path: &Path, f: impl FnOnce() -> R) -> R {
-    struct Release<'a>(&'a Path);
-    impl Drop for Release<'_> {
-        fn drop(&mut self) {
-            BUSY.lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .remove(self.0);
-            FREED.notify_all();
-        }
-    }
-    let mut busy = BUSY.lock().unwrap_or_else(PoisonError::into_inner);
-    while busy.contains(path) {
-        busy = FREED.wait(busy).unwrap_or_else(PoisonError::into_inner);
-    }
-    busy.insert(path.to_owned());
-    drop(busy);
-    let _release = Release(path);
-    f()
-}
-
 #[cfg(test)]
 mod tests {
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -602,7 +553,7 @@ mod tests {
     }
 
     #[test]
-    fn a_corrupted_object_is_a_miss_and_is_removed() {
+    fn a_corrupted_object_is_a_miss_and_the_next_write_replaces_it() {
         let dir = tempfile::tempdir().unwrap();
         let store = open(dir.path());
         let k = key(1);
@@ -612,18 +563,18 @@ mod tests {
         let obj = store.object_path(&rec.outputs["b"].hash).unwrap();
         std::fs::write(&obj, b"w0rld").unwrap(); // same size, other bytes
         assert_eq!(store.get(k.hex()).unwrap(), None);
-        assert!(!obj.exists(), "the corrupt object is gone");
         assert!(store.object_path(&rec.outputs["a"].hash).unwrap().exists());
-        // Recomputing the stage restores it.
+        // Recomputing the stage replaces the corrupt bytes.
         store
             .put(&k, &outputs(&[("a", b"hello"), ("b", b"world")]), 1.0)
             .unwrap();
+        assert_eq!(std::fs::read(&obj).unwrap(), b"world");
         assert!(store.get(k.hex()).unwrap().is_some());
         // read_object verifies too.
         std::fs::write(&obj, b"truncated").unwrap();
         let e = store.read_object(&rec.outputs["b"].hash).unwrap_err();
         assert!(matches!(e, CacheError::CorruptObject { .. }), "{e}");
-        assert!(!obj.exists());
+        std::fs::remove_file(&obj).unwrap();
         let e = store.read_object(&rec.outputs["b"].hash).unwrap_err();
         assert!(matches!(e, CacheError::MissingObject { .. }), "{e}");
     }
@@ -636,13 +587,14 @@ mod tests {
         let rec = store.put(&k, &outputs(&[("a", b"hello")]), 1.0).unwrap();
         std::fs::remove_file(store.object_path(&rec.outputs["a"].hash).unwrap()).unwrap();
         assert_eq!(store.get(k.hex()).unwrap(), None);
-        // A record that does not parse (or is another key's) is a miss and removed.
+        // A record that does not parse (or is another key's) is a miss, and `put` replaces it.
         let k2 = key(2);
         store.put(&k2, &outputs(&[("a", b"x")]), 1.0).unwrap();
         let run = store.run_path(k2.hex()).unwrap();
         std::fs::write(&run, b"{\"format\":1,").unwrap();
         assert_eq!(store.get(k2.hex()).unwrap(), None);
-        assert!(!run.exists());
+        store.put(&k2, &outputs(&[("a", b"x")]), 1.0).unwrap();
+        assert!(store.get(k2.hex()).unwrap().is_some());
         let k3 = key(3);
         store.put(&k3, &outputs(&[("a", b"y")]), 1.0).unwrap();
         std::fs::copy(store.run_path(k3.hex()).unwrap(), &run).unwrap();

@@ -254,8 +254,9 @@ pub fn least_squares(
 mod tests {
     use super::*;
     use crate::calibration::tests::assert_close;
-    use crate::calibration::{Correction, FitMethod, STANDARD_GRAVITY_M_S2};
+    use crate::calibration::{Correction, FitMethod};
     use crate::imu_log::Axis::{X, Y, Z};
+    use crate::nav::earth::STANDARD_GRAVITY_M_S2;
     use crate::sim::calibration::{
         CalibrationRunSpec, TriadErrors, simulate_calibration_run, six_position_windows,
     };

@@ -70,9 +70,7 @@ use nalgebra::{DMatrix, Matrix3, Rotation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::imu_log::{Axis, Channel, ChannelId, ImuLog, Sensor};
-
-/// Standard gravity g₀ [m/s²]: the unit of the "g" and "mg" display units (not the local g).
-pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
+use crate::nav::earth::STANDARD_GRAVITY_M_S2;
 
 /// The fewest samples a window may have: a mean and a standard deviation need two.
 pub const MIN_WINDOW_SAMPLES: usize = 2;

@@ -11,13 +11,15 @@ use crate::config::pipeline::{
     CalibrationSource, CalibrationSpec, CalibrationWindow, ImuSource, StaticGyroWindow,
 };
 use crate::config::schema::{RawCalMethod, RawCalSimulate, RawCalibration, RawEarthRate, RawTriad};
-use crate::config::units::{Dimension, STANDARD_GRAVITY, parse_quantity_as, suggest};
+use crate::config::units::{Dimension, parse_quantity_as};
 use crate::config::validate::Validator;
 use crate::imu_log::{Axis, Sensor};
+use crate::nav::earth::STANDARD_GRAVITY_M_S2;
 use crate::nav::earth::normal_gravity;
 use crate::sim::calibration::{
     CalibrationRunSpec, TriadErrors, rate_table_windows, six_position_windows,
 };
+use crate::suggest::suggest;
 
 /// Fewest samples of a calibration log.
 const CALIBRATION_MIN_SAMPLES: usize = 2;
@@ -51,7 +53,7 @@ pub(crate) fn calibration_spec(
                     "normal gravity needs the latitude",
                     Some("add `latitude_deg = …` (and `height_m`), or give gravity as a quantity".into()),
                 );
-                    STANDARD_GRAVITY
+                    STANDARD_GRAVITY_M_S2
                 }
             }
         }
@@ -59,7 +61,7 @@ pub(crate) fn calibration_spec(
             Ok(x) if x > 0.0 => x,
             Ok(_) => {
                 v.report(g.span(), "gravity must be positive", None);
-                STANDARD_GRAVITY
+                STANDARD_GRAVITY_M_S2
             }
             Err(e) => {
                 v.report(
@@ -67,11 +69,11 @@ pub(crate) fn calibration_spec(
                     e.to_string(),
                     Some("e.g. `\"9.80665 m/s^2\"` or `\"normal\"`".into()),
                 );
-                STANDARD_GRAVITY
+                STANDARD_GRAVITY_M_S2
             }
         },
         (None, Some(lat)) => normal_gravity(lat, height),
-        (None, None) => STANDARD_GRAVITY,
+        (None, None) => STANDARD_GRAVITY_M_S2,
     };
     let remove_earth_rate = match c.earth_rate {
         Some(RawEarthRate::Ignore) => false,

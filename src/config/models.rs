@@ -10,7 +10,6 @@ use crate::config::schema::{
     RawAxisModel, RawCovariance, RawEvaluate, RawModels, RawOptimism, RawRule,
 };
 use crate::config::simulate::{axis_model, per_axis_models};
-use crate::config::units::suggest;
 use crate::config::validate::Validator;
 use crate::imu_log::ChannelId;
 use crate::stochastic::gmwm::CiConvention;
@@ -19,6 +18,7 @@ use crate::stochastic::physical_model::PhysicalTerm;
 use crate::stochastic::selection::{
     self, CovarianceSource, OptimismMethod, SelectionOptions, SelectionRule,
 };
+use crate::suggest::suggest;
 
 /// The presets `set` accepts.
 const PRESETS: [&str; 1] = ["paper-44"];

@@ -18,7 +18,7 @@ use crate::config::schema::{
     RawFilter, RawOutages, RawScaleFactor, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
 };
 use crate::config::simulate::axis_model;
-use crate::config::units::{Dimension, parse_quantity_as, suggest};
+use crate::config::units::{Dimension, parse_quantity_as};
 use crate::config::validate::Validator;
 use crate::imu_log::Sensor;
 use crate::nav::earth::Geodetic;
@@ -28,6 +28,7 @@ use crate::nav::outage::{OutageSchedule, OutageWindow, Spacing};
 use crate::sim::trajectory::TrajectorySpec;
 use crate::stochastic::physical_model::processes;
 use crate::stochastic::process::Process;
+use crate::suggest::suggest;
 
 /// The trajectory presets `profile` accepts.
 const PROFILES: [&str; 1] = ["straight-with-turns"];

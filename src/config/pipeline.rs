@@ -1,7 +1,7 @@
 //! The validated pipeline: typed, units resolved to SI, paths absolute. Everything downstream
 //! of `config` sees only these types.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
@@ -58,6 +58,63 @@ pub struct Pipeline {
     pub report: Option<ReportSpec>,
 }
 
+impl Pipeline {
+    /// The unit `id` (validated to exist wherever a stage names one).
+    pub fn unit(&self, id: &str) -> &UnitSpec {
+        self.units
+            .iter()
+            .find(|u| u.id == id)
+            .expect("validated unit references")
+    }
+
+    /// Every data file the pipeline reads: (unit, role, path), sorted, without repeats;
+    /// role is `static`, `dynamic`, `gnss`, `reference` or `calibration`.
+    pub fn input_files(&self) -> Vec<(String, &'static str, PathBuf)> {
+        let mut out = Vec::new();
+        for u in &self.units {
+            let mut add = |role, path: &Path| out.push((u.id.clone(), role, path.to_path_buf()));
+            for (role, src) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
+                if let Some(ImuSource::File { spec, .. }) = src {
+                    add(role, &spec.path);
+                }
+            }
+            for (role, src) in [("gnss", &u.gnss), ("reference", &u.reference)] {
+                if let Some(spec) = src {
+                    add(role, &spec.path);
+                }
+            }
+            if let Some(c) = &u.calibration
+                && let CalibrationSource::File {
+                    spec,
+                    windows,
+                    static_gyro,
+                } = &c.source
+            {
+                add("calibration", &spec.path);
+                let own = windows
+                    .iter()
+                    .chain(static_gyro.as_ref().map(|g| &g.window))
+                    .filter_map(|w| w.path.as_deref());
+                for path in own {
+                    add("calibration", path);
+                }
+            }
+        }
+        out.sort_by(|a, b| (&a.0, a.1, &a.2).cmp(&(&b.0, b.1, &b.2)));
+        out.dedup();
+        out
+    }
+
+    /// The files of unit `unit` in role `role` (see [`Pipeline::input_files`]).
+    pub fn unit_files(&self, unit: &str, role: &str) -> Vec<PathBuf> {
+        self.input_files()
+            .into_iter()
+            .filter(|(u, r, _)| u == unit && *r == role)
+            .map(|(_, _, path)| path)
+            .collect()
+    }
+}
+
 /// The report `driftlab run` renders at its end (`[report]`).
 #[derive(Clone, Debug, Serialize)]
 pub struct ReportSpec {
@@ -70,7 +127,8 @@ pub struct ReportSpec {
 }
 
 /// A rendered document.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[value(rename_all = "lowercase")]
 pub enum ReportFormat {
     /// `report.html`: one self-contained page.
     Html,

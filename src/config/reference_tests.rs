@@ -55,7 +55,12 @@ fn every_key_the_schema_allows_is_in_the_readme_reference() {
     let mut tables = 0;
     for file in files {
         // Pipelines whose data is absent (no ../shared/data) are skipped.
-        if load(&file, &LoadOptions::default()).is_err() {
+        if let Err(e) = load(&file, &LoadOptions::default()) {
+            assert!(
+                !crate::test_data::data_required(),
+                "{} does not validate: {e:?}",
+                file.display()
+            );
             eprintln!("skipping {}: it does not validate here", file.display());
             continue;
         }

@@ -5,8 +5,8 @@ use toml::Spanned;
 
 use crate::config::pipeline::{ReportFormat, ReportSpec};
 use crate::config::schema::RawReport;
-use crate::config::units::suggest;
 use crate::config::validate::Validator;
+use crate::suggest::suggest;
 
 /// The format names `formats` accepts.
 const FORMATS: [&str; 2] = ["html", "pdf"];

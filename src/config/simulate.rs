@@ -5,9 +5,10 @@ use toml::Spanned;
 
 use crate::config::pipeline::STATIC_MIN_SAMPLES;
 use crate::config::schema::{RawAxisModel, RawSimulate};
-use crate::config::units::{Dimension, STANDARD_GRAVITY, parse_quantity_as};
+use crate::config::units::{Dimension, parse_quantity_as};
 use crate::config::validate::Validator as SpanReporter;
 use crate::imu_log::{Axis, ChannelId, Sensor};
+use crate::nav::earth::STANDARD_GRAVITY_M_S2;
 use crate::sim::static_log::{AxisSpec, StaticSpec};
 use crate::stochastic::physical_model::{PhysicalTerm, processes};
 
@@ -92,7 +93,7 @@ pub(crate) fn static_spec(v: &mut SpanReporter, sim: Spanned<RawSimulate>) -> Op
         return None;
     }
     let gravity = match &s.gravity {
-        None => Some(STANDARD_GRAVITY),
+        None => Some(STANDARD_GRAVITY_M_S2),
         Some(g) if g.get_ref() == "none" => None,
         Some(g) => match parse_quantity_as(g.get_ref(), Dimension::ACCELERATION) {
             Ok(x) => Some(x),

@@ -28,8 +28,8 @@ use std::str::FromStr;
 
 use thiserror::Error;
 
-/// Standard gravity g₀ in m/s² (exact by definition); the unit `g` equals this.
-pub const STANDARD_GRAVITY: f64 = 9.80665;
+use crate::nav::earth::STANDARD_GRAVITY_M_S2;
+use crate::suggest::suggest;
 
 /// One degree in radians.
 const DEG: f64 = PI / 180.0;
@@ -377,7 +377,7 @@ pub enum UnitError {
         /// The unknown unit name, e.g. `dg`.
         atom: String,
         /// `input` with `atom` replaced by the closest known unit, if one is
-        /// close (see [`suggest`]), e.g. `deg/s` for `dg/s`.
+        /// close (see [`crate::suggest::suggest`]), e.g. `deg/s` for `dg/s`.
         suggestion: Option<String>,
     },
     /// An exponent is not a multiple of 0.5, e.g. `h^0.3`.
@@ -570,17 +570,17 @@ const ATOMS: &[Atom] = &[
     },
     Atom {
         names: &["g"],
-        factor: STANDARD_GRAVITY,
+        factor: STANDARD_GRAVITY_M_S2,
         dimension: Dimension::ACCELERATION,
     },
     Atom {
         names: &["mg"],
-        factor: STANDARD_GRAVITY * 1e-3,
+        factor: STANDARD_GRAVITY_M_S2 * 1e-3,
         dimension: Dimension::ACCELERATION,
     },
     Atom {
         names: &["ug", "µg", "μg"],
-        factor: STANDARD_GRAVITY * 1e-6,
+        factor: STANDARD_GRAVITY_M_S2 * 1e-6,
         dimension: Dimension::ACCELERATION,
     },
     Atom {
@@ -693,46 +693,6 @@ pub fn parse_quantity_as(s: &str, expected: Dimension) -> Result<f64, UnitError>
             expected,
         })
     }
-}
-
-/// Returns the candidate closest to `word`, for "did you mean …?" messages.
-///
-/// A candidate equal to `word` ignoring case wins. Otherwise the candidate with
-/// the smallest Levenshtein distance (in characters) is returned if that
-/// distance is at most 2 — or at most a third of `word`'s length for long
-/// words — and smaller than `word`'s length (so `x` does not suggest `g`).
-/// Ties go to the earliest candidate.
-///
-/// Used for unknown unit names here and reused by the config module for
-/// unknown TOML keys (e.g. `rate_hzz` → `rate_hz`).
-pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
-    let lower = word.to_lowercase();
-    if let Some(c) = candidates.iter().find(|c| c.to_lowercase() == lower) {
-        return Some(c);
-    }
-    let word: Vec<char> = word.chars().collect();
-    let limit = (word.len() / 3).max(2);
-    candidates
-        .iter()
-        .map(|c| (levenshtein(&word, &c.chars().collect::<Vec<_>>()), *c))
-        .filter(|&(d, _)| d <= limit && d < word.len())
-        .min_by_key(|&(d, _)| d)
-        .map(|(_, c)| c)
-}
-
-/// Edit distance (insertions, deletions, substitutions) between `a` and `b`.
-fn levenshtein(a: &[char], b: &[char]) -> usize {
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.iter().enumerate() {
-        cur[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let substitute = prev[j] + usize::from(ca != cb);
-            cur[j + 1] = substitute.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
 }
 
 /// Length in bytes of the leading decimal number of `s` (sign, digits,
@@ -1514,20 +1474,6 @@ mod tests {
             }
         ));
         assert!(e.to_string().contains("known units are rad, mrad"), "{e}");
-    }
-
-    #[test]
-    fn suggest_rules() {
-        let keys = ["rate_hz", "seed", "correlation_time"];
-        assert_eq!(suggest("rate_hzz", &keys), Some("rate_hz"));
-        assert_eq!(suggest("SEED", &keys), Some("seed"));
-        // 3 edits in a 13-character word: allowed (13 / 3 = 4).
-        assert_eq!(suggest("corelatin_tme", &keys), Some("correlation_time"));
-        // 3 edits from `seed` in a 4-character word: too far.
-        assert_eq!(suggest("abcd", &keys), None);
-        assert_eq!(suggest("x", &["g", "s"]), None);
-        assert_eq!(suggest("G", &["g"]), Some("g"));
-        assert_eq!(suggest("", &["g"]), None);
     }
 
     #[test]

@@ -25,13 +25,14 @@ use crate::config::schema::{
     RawPositionSource, RawRotation, RawSensorColumns, RawTime, RawUnit,
 };
 use crate::config::simulate::static_spec;
-use crate::config::units::{Dimension, parse_unit, suggest};
+use crate::config::units::{Dimension, parse_unit};
 use crate::config::wv_input::wv_input;
 use crate::imu_log::{Axis, Sensor};
 use crate::io::imu::{
     DuplicatePolicy, GapPolicy, ImuFileSpec, IngestPolicy, NonFinitePolicy, SensorColumns, TimeSpec,
 };
 use crate::io::position::{NedColumns, PositionCsvSpec, PositionFileSpec, PositionFormat};
+use crate::suggest::suggest;
 
 /// Parse and validate pipeline text. `source_name` names it in messages; relative paths are
 /// resolved against `base_dir`.

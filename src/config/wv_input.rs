@@ -4,10 +4,11 @@
 use toml::Spanned;
 
 use crate::config::schema::RawWvInput;
-use crate::config::units::{Dimension, parse_unit_as, suggest};
+use crate::config::units::{Dimension, parse_unit_as};
 use crate::config::validate::Validator;
 use crate::imu_log::{ChannelId, Sensor};
 use crate::io::wv_table::WvFileSpec;
+use crate::suggest::suggest;
 
 /// Validate a `[unit.wv]` table.
 pub(crate) fn wv_input(v: &mut Validator, raw: Spanned<RawWvInput>) -> Option<WvFileSpec> {

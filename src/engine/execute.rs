@@ -8,14 +8,13 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::outputs::{Results, object_files, record_files};
+use super::outputs::{Ctx, OutputError, Results, object_files, record_files};
 use super::plan::Plan;
 use super::progress::{Outcome, Progress, summary as progress_summary};
-use super::{EngineError, Locations, keys::keys, lock_reason, open_store};
+use super::{Catalogue, EngineError, Id, Locations, keys::keys, lock_reason, open_store};
 use crate::atomic_write::write_atomic;
-use crate::cache::{FileHasher, LockMode, PipelineLock, RunRecord, StageKey, Store};
+use crate::cache::{CacheError, FileHasher, LockMode, PipelineLock, RunRecord, StageKey, Store};
 use crate::config::Pipeline;
-use crate::run::{Ctx, RunError, RunSummary, execute, summary, summary_files};
 
 /// What `driftlab run` was asked to do.
 #[derive(Clone, Debug, Default)]
@@ -37,33 +36,44 @@ pub struct RunOptions {
     pub cached_inputs_only: bool,
 }
 
-/// What a run did.
-#[derive(Debug)]
-pub struct RunOutcome {
+/// What a run of the stages of catalogue `C` did.
+pub struct RunOutcome<C: Catalogue> {
     /// Every stage considered, with how it ended (or, for a dry run, would: `Ran(0)`).
     pub stages: Vec<(String, Outcome)>,
-    /// The failures, in the order they happened.
-    pub errors: Vec<(String, RunError)>,
+    /// The failures, in the order they happened (`summary` when the summary failed).
+    pub errors: Vec<(String, Failure<C::Error>)>,
     /// The summary, when every stage of the pipeline has a result (not with `--only`).
-    pub summary: Option<RunSummary>,
+    pub summary: Option<C::Summary>,
     /// The dry run's plan, or the end-of-run summary of the stages, for stderr.
     pub report: String,
 }
 
+/// Why a stage failed: its own error, or storing what it produced.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum Failure<E: std::error::Error + 'static> {
+    /// The stage's body (or the summary) failed.
+    #[error(transparent)]
+    Stage(E),
+    /// Its outputs could not be stored in the cache.
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    /// Its files could not be written to the output folder.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
 /// Resolve stage patterns to indices; an unknown pattern is an error naming the stages.
-fn resolve(plan: &Plan, patterns: &[String]) -> Result<Vec<usize>, EngineError> {
+pub(super) fn resolve<I: Id>(
+    plan: &Plan<I>,
+    patterns: &[String],
+) -> Result<Vec<usize>, EngineError> {
     let mut out = BTreeSet::new();
     for pat in patterns {
         let hits = plan.matching(pat);
         if hits.is_empty() {
             return Err(EngineError::UnknownStage {
                 pattern: pat.clone(),
-                known: plan
-                    .stages
-                    .iter()
-                    .map(|s| s.id.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: plan.id_list(),
             });
         }
         out.extend(hits);
@@ -71,10 +81,19 @@ fn resolve(plan: &Plan, patterns: &[String]) -> Result<Vec<usize>, EngineError> 
     Ok(out.into_iter().collect())
 }
 
-/// Run pipeline `p`.
-pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome, EngineError> {
+/// Run pipeline `p` with the stage kinds of `C`.
+///
+/// # Errors
+/// [`EngineError`] when the cache or lock file cannot be used, a pattern matches no stage,
+/// or (`cached_inputs_only`) results are missing; failing stages are in
+/// [`RunOutcome::errors`].
+pub fn run<C: Catalogue>(
+    p: &Pipeline,
+    at: &Locations,
+    opts: &RunOptions,
+) -> Result<RunOutcome<C>, EngineError> {
     let clock = Instant::now();
-    let plan = Plan::new(p);
+    let plan = C::plan(p);
     let targets = resolve(&plan, &opts.only)?;
     let forced = resolve(&plan, &opts.force)?;
     let mode = if opts.dry_run {
@@ -91,10 +110,11 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
         plan.with_ancestors(&targets)
     };
     let old_lock = PipelineLock::read(&at.lock)?;
-    let results = Results::new(&store, plan.stages.iter().map(|s| s.id.clone()).collect());
+    let ids: Vec<String> = plan.stages.iter().map(|s| s.id.to_string()).collect();
+    let results = Results::new(&store, ids.clone());
     let mut to_run = vec![false; plan.stages.len()];
     let mut plan_lines = String::new();
-    for (i, s) in plan.stages.iter().enumerate() {
+    for i in 0..plan.stages.len() {
         if !needed[i] {
             continue;
         }
@@ -113,14 +133,14 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
                 if opts.force_all || forced.contains(&i) {
                     "forced".to_owned()
                 } else {
-                    lock_reason(old_lock.as_ref(), &s.id, &keys[i])
+                    lock_reason(old_lock.as_ref(), &ids[i], &keys[i])
                 }
             }
         };
         plan_lines.push_str(&format!(
             "  {:<6} {:<40} {why}\n",
             if to_run[i] { "run" } else { "fresh" },
-            s.id
+            ids[i]
         ));
     }
     if opts.cached_inputs_only {
@@ -129,8 +149,8 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
             .map(|i| {
                 format!(
                     "{} ({})",
-                    plan.stages[i].id,
-                    lock_reason(old_lock.as_ref(), &plan.stages[i].id, &keys[i])
+                    ids[i],
+                    lock_reason(old_lock.as_ref(), &ids[i], &keys[i])
                 )
             })
             .collect();
@@ -150,7 +170,7 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
                     } else {
                         Outcome::Cached
                     };
-                    (plan.stages[i].id.clone(), o)
+                    (ids[i].clone(), o)
                 })
                 .collect(),
             errors: Vec::new(),
@@ -195,28 +215,29 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
                 batch.push(i);
             }
         }
-        let done: Vec<(usize, Result<f64, RunError>)> = pool.install(|| {
+        let done: Vec<(usize, Result<f64, Failure<C::Error>>)> = pool.install(|| {
             batch
                 .par_iter()
                 .map(|&i| {
-                    let s = &plan.stages[i];
-                    let running = progress.start(&s.id);
+                    let running = progress.start(&ids[i]);
                     let t = Instant::now();
-                    let r = execute(&ctx, s).and_then(|out| {
-                        let wall = t.elapsed().as_secs_f64();
-                        let objects = out.into_objects();
-                        let record = store.put(&keys[i], &objects, wall)?;
-                        for (rel, bytes) in object_files(&objects) {
-                            write_output(&p.output, rel, bytes)?;
-                        }
-                        results.ran(i, record, objects);
-                        Ok(wall)
-                    });
+                    let r = C::run(&ctx, &plan.stages[i].id)
+                        .map_err(Failure::Stage)
+                        .and_then(|out| {
+                            let wall = t.elapsed().as_secs_f64();
+                            let objects = out.into_objects();
+                            let record = store.put(&keys[i], &objects, wall)?;
+                            for (rel, bytes) in object_files(&objects) {
+                                write_output(&p.output, rel, bytes)?;
+                            }
+                            results.ran(i, record, objects);
+                            Ok(wall)
+                        });
                     let outcome = match &r {
                         Ok(wall) => Outcome::Ran(*wall),
                         Err(e) => Outcome::Failed(e.to_string()),
                     };
-                    progress.finish(running, &s.id, &outcome);
+                    progress.finish(running, &ids[i], &outcome);
                     (i, r)
                 })
                 .collect()
@@ -226,7 +247,7 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
                 Ok(wall) => outcomes[i] = Some(Outcome::Ran(wall)),
                 Err(e) => {
                     outcomes[i] = Some(Outcome::Failed(e.to_string()));
-                    errors.push((plan.stages[i].id.clone(), e));
+                    errors.push((ids[i].clone(), e));
                 }
             }
         }
@@ -237,22 +258,24 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
     // Cached stages: their files into the output folder (only those that differ).
     for i in (0..plan.stages.len()).filter(|&i| outcomes[i] == Some(Outcome::Cached)) {
         let record = results.record(i).expect("a cached stage has its record");
-        restore(&store, &hasher, &p.output, &record).map_err(EngineError::Run)?;
+        restore(&store, &hasher, &p.output, &record)?;
     }
-    let complete = opts.only.is_empty() && errors.is_empty();
-    let summary = if complete {
-        let s = summary(&ctx).map_err(EngineError::Run)?;
-        for (rel, bytes) in summary_files(&s) {
-            write_output(&p.output, &rel, &bytes).map_err(EngineError::Run)?;
+    let mut summary = None;
+    if opts.only.is_empty() && errors.is_empty() {
+        match C::summary(&ctx) {
+            Ok((s, files)) => {
+                for (rel, bytes) in files {
+                    write_output(&p.output, &rel, &bytes)?;
+                }
+                summary = Some(s);
+            }
+            Err(e) => errors.push(("summary".to_owned(), Failure::Stage(e))),
         }
-        Some(s)
-    } else {
-        None
-    };
-    write_lock(p, at, &plan, &keys, &results, old_lock)?;
+    }
+    write_lock(p, at, &ids, &keys, &results, old_lock)?;
     hasher.save()?;
     let stages: Vec<(String, Outcome)> = (0..plan.stages.len())
-        .filter_map(|i| Some((plan.stages[i].id.clone(), outcomes[i].clone()?)))
+        .filter_map(|i| Some((ids[i].clone(), outcomes[i].clone()?)))
         .collect();
     let report = progress_summary(&stages, clock.elapsed().as_secs_f64());
     Ok(RunOutcome {
@@ -264,9 +287,9 @@ pub fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> Result<RunOutcome
 }
 
 /// Write `bytes` to `<output>/<rel>` atomically.
-fn write_output(output: &Path, rel: &str, bytes: &[u8]) -> Result<(), RunError> {
+fn write_output(output: &Path, rel: &str, bytes: &[u8]) -> Result<(), OutputError> {
     let path = output.join(rel);
-    write_atomic(&path, bytes).map_err(|source| RunError::Output { path, source })
+    write_atomic(&path, bytes).map_err(|source| OutputError { path, source })
 }
 
 /// Put a cached stage's files into the output folder, rewriting only those whose content
@@ -276,7 +299,7 @@ fn restore(
     hasher: &FileHasher,
     output: &Path,
     record: &RunRecord,
-) -> Result<(), RunError> {
+) -> Result<(), EngineError> {
     for (rel, hash) in record_files(record) {
         let path = output.join(rel);
         let same = path.is_file() && hasher.hash_file(&path).is_ok_and(|h| h == hash);
@@ -293,7 +316,7 @@ fn restore(
 fn write_lock(
     p: &Pipeline,
     at: &Locations,
-    plan: &Plan,
+    ids: &[String],
     keys: &[StageKey],
     results: &Results<'_>,
     old: Option<PipelineLock>,
@@ -302,16 +325,16 @@ fn write_lock(
     lock.tool_version = crate::cache::TOOL_VERSION.to_owned();
     lock.pipeline_blake3 = p.source_blake3.clone();
     lock.overrides = p.overrides.clone();
-    let ids: BTreeSet<&str> = plan.stages.iter().map(|s| s.id.as_str()).collect();
-    lock.stages.retain(|id, _| ids.contains(id.as_str()));
-    for (i, s) in plan.stages.iter().enumerate() {
+    let planned: BTreeSet<&str> = ids.iter().map(String::as_str).collect();
+    lock.stages.retain(|id, _| planned.contains(id.as_str()));
+    for (i, id) in ids.iter().enumerate() {
         if let Some(mut record) = results.record(i)
             && record.key == keys[i].hex()
         {
             // The key document as this run built it: a record read back from its JSON file
             // may differ in the last bit of a float, which `explain` would call a change.
             record.key_doc = keys[i].doc().clone();
-            lock.insert(s.id.clone(), &record);
+            lock.insert(id.clone(), &record);
         }
     }
     lock.write(&at.lock)?;

@@ -4,9 +4,10 @@
 
 use std::fmt::Write as _;
 
+use super::execute::resolve;
 use super::keys::keys;
 use super::plan::Plan;
-use super::{EngineError, Locations, lock_reason, open_store};
+use super::{Catalogue, EngineError, Locations, lock_reason, open_store};
 use crate::cache::{GcReport, LockMode, PipelineLock, StageKey, Store};
 use crate::config::Pipeline;
 
@@ -31,20 +32,23 @@ pub struct StageStatus {
 }
 
 /// The plan, its keys and the lock file, with the cache opened for reading.
-struct Inspection {
-    plan: Plan,
+struct Inspection<I> {
+    plan: Plan<I>,
+    ids: Vec<String>,
     keys: Vec<StageKey>,
     lock: Option<PipelineLock>,
     store: Store,
 }
 
-fn inspect(p: &Pipeline, at: &Locations) -> Result<Inspection, EngineError> {
-    let plan = Plan::new(p);
+fn inspect<C: Catalogue>(p: &Pipeline, at: &Locations) -> Result<Inspection<C::Id>, EngineError> {
+    let plan = C::plan(p);
+    let ids = plan.stages.iter().map(|s| s.id.to_string()).collect();
     let store = open_store(&at.cache, LockMode::Shared)?;
     let keys = keys(&plan, p, &store.file_hasher()?)?;
     let lock = PipelineLock::read(&at.lock)?;
     Ok(Inspection {
         plan,
+        ids,
         keys,
         lock,
         store,
@@ -52,17 +56,20 @@ fn inspect(p: &Pipeline, at: &Locations) -> Result<Inspection, EngineError> {
 }
 
 /// Every stage's state, in plan order.
-pub fn status(p: &Pipeline, at: &Locations) -> Result<Vec<StageStatus>, EngineError> {
-    let x = inspect(p, at)?;
+///
+/// # Errors
+/// The cache, the lock file or an input file cannot be read.
+pub fn status<C: Catalogue>(p: &Pipeline, at: &Locations) -> Result<Vec<StageStatus>, EngineError> {
+    let x = inspect::<C>(p, at)?;
     let mut out = Vec::with_capacity(x.plan.stages.len());
-    for (s, key) in x.plan.stages.iter().zip(&x.keys) {
+    for (id, key) in x.ids.iter().zip(&x.keys) {
         let fresh = x.store.get(key.hex())?.is_some();
         let state = if fresh {
             State::Fresh
         } else if x
             .lock
             .as_ref()
-            .and_then(|l| l.stages.get(&s.id))
+            .and_then(|l| l.stages.get(id))
             .is_some_and(|e| e.key != key.hex())
         {
             State::Stale
@@ -72,10 +79,10 @@ pub fn status(p: &Pipeline, at: &Locations) -> Result<Vec<StageStatus>, EngineEr
         let reason = if fresh {
             String::new()
         } else {
-            lock_reason(x.lock.as_ref(), &s.id, key)
+            lock_reason(x.lock.as_ref(), id, key)
         };
         out.push(StageStatus {
-            id: s.id.clone(),
+            id: id.clone(),
             state,
             reason,
         });
@@ -92,7 +99,8 @@ pub fn status_text(rows: &[StageStatus]) -> String {
             State::Stale => "stale",
             State::Missing => "missing",
         };
-        let _ = writeln!(t, "{state:<8} {:<40} {}", r.id, r.reason);
+        let line = format!("{state:<8} {:<40} {}", r.id, r.reason);
+        let _ = writeln!(t, "{}", line.trim_end());
     }
     let n = |s: State| rows.iter().filter(|r| r.state == s).count();
     let _ = writeln!(
@@ -107,32 +115,27 @@ pub fn status_text(rows: &[StageStatus]) -> String {
 
 /// The text of `driftlab explain STAGE`: the stage's key, its parameters, its inputs with
 /// their hashes, and every change since the lock file's entry.
-pub fn explain(p: &Pipeline, at: &Locations, pattern: &str) -> Result<String, EngineError> {
-    let x = inspect(p, at)?;
-    let hits = x.plan.matching(pattern);
-    if hits.is_empty() {
-        return Err(EngineError::UnknownStage {
-            pattern: pattern.to_owned(),
-            known: x
-                .plan
-                .stages
-                .iter()
-                .map(|s| s.id.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
-    }
+///
+/// # Errors
+/// The pattern matches no stage, or the cache, the lock file or an input cannot be read.
+pub fn explain<C: Catalogue>(
+    p: &Pipeline,
+    at: &Locations,
+    pattern: &str,
+) -> Result<String, EngineError> {
+    let x = inspect::<C>(p, at)?;
+    let hits = resolve(&x.plan, &[pattern.to_owned()])?;
     let mut t = String::new();
     for i in hits {
-        let (s, key) = (&x.plan.stages[i], &x.keys[i]);
+        let (id, key) = (&x.ids[i], &x.keys[i]);
         let doc = key.doc();
         let fresh = x.store.get(key.hex())?.is_some();
-        let _ = writeln!(t, "stage {} ({} version {})", s.id, doc.kind, doc.version);
+        let _ = writeln!(t, "stage {id} ({} version {})", doc.kind, doc.version);
         let _ = writeln!(t, "  key     {}", key.hex());
         let state = if fresh {
             "fresh (in the cache)".to_owned()
         } else {
-            lock_reason(x.lock.as_ref(), &s.id, key)
+            lock_reason(x.lock.as_ref(), id, key)
         };
         let _ = writeln!(t, "  status  {state}");
         let _ = writeln!(t, "  inputs");
@@ -147,7 +150,7 @@ pub fn explain(p: &Pipeline, at: &Locations, pattern: &str) -> Result<String, En
         for line in params.lines() {
             let _ = writeln!(t, "    {line}");
         }
-        match x.lock.as_ref().and_then(|l| l.stages.get(&s.id)) {
+        match x.lock.as_ref().and_then(|l| l.stages.get(id)) {
             None => {
                 let _ = writeln!(t, "  since the lock file: not in it (never run)");
             }
@@ -169,8 +172,8 @@ pub fn explain(p: &Pipeline, at: &Locations, pattern: &str) -> Result<String, En
 
 /// The text of `driftlab dag`: each stage with the stages it reads; with `dot`, a
 /// Graphviz digraph (`driftlab dag p.toml --dot | dot -Tsvg > dag.svg`).
-pub fn dag(p: &Pipeline, dot: bool) -> String {
-    let plan = Plan::new(p);
+pub fn dag<C: Catalogue>(p: &Pipeline, dot: bool) -> String {
+    let plan = C::plan(p);
     let mut t = String::new();
     if dot {
         let _ = writeln!(t, "digraph driftlab {{\n  rankdir=LR;\n  node [shape=box];");
@@ -185,7 +188,11 @@ pub fn dag(p: &Pipeline, dot: bool) -> String {
     }
     let depths = plan.depths();
     for (s, depth) in plan.stages.iter().zip(depths) {
-        let reads: Vec<&str> = s.deps.iter().map(|&d| plan.stages[d].id.as_str()).collect();
+        let reads: Vec<String> = s
+            .deps
+            .iter()
+            .map(|&d| plan.stages[d].id.to_string())
+            .collect();
         let files = s.files.len();
         let _ = write!(t, "{:indent$}{}", "", s.id, indent = 2 * depth);
         if !reads.is_empty() {
@@ -205,6 +212,9 @@ pub fn dag(p: &Pipeline, dot: bool) -> String {
 
 /// `driftlab gc`: remove from the cache every object and run record the lock files of
 /// `locks` do not name, and leftover temporary files.
+///
+/// # Errors
+/// The cache cannot be locked or cleaned.
 pub fn gc(cache: &std::path::Path, locks: &[PipelineLock]) -> Result<GcReport, EngineError> {
     let store = open_store(cache, LockMode::Exclusive)?;
     let keep = locks.iter().flat_map(|l| l.referenced_objects()).collect();

@@ -1,26 +1,66 @@
-//! The pipeline engine: a [`Plan`](plan::Plan) of stage instances (per kind, unit and
-//! filter variant) with their dependencies, keyed by content ([`keys`]), executed where the
-//! cache has no fresh result ([`execute::run`]), and inspected without running anything
-//! ([`inspect`]: `status`, `explain`, `dag`, `gc`).
+//! The pipeline engine, generic over the stage kinds it runs (a [`Catalogue`]; driftlab's is
+//! `Stages` in the stages module): a [`Plan`](plan::Plan) of stage instances with their
+//! dependencies, keyed by content ([`keys`]), executed where the cache has no fresh result
+//! ([`execute::run`]), and inspected without running anything ([`inspect`]: `status`,
+//! `explain`, `dag`, `gc`). It knows no stage body and nothing of the report.
 //!
 //! Conventions are DVC's and Snakemake's: a cache folder of objects by hash beside the
 //! pipeline (`.driftlab-cache/`), a lock file beside it (`<stem>.lock`, like `dvc.lock`)
 //! recording every stage's key, parameters, input hashes and outputs, `status` saying what
 //! is stale and why, `run --dry-run` like `snakemake -n`.
 
-pub mod execute;
-pub mod inspect;
-pub mod keys;
-pub mod outputs;
-pub mod plan;
-pub mod progress;
+pub(crate) mod execute;
+pub(crate) mod inspect;
+pub(crate) mod keys;
+pub(crate) mod outputs;
+pub(crate) mod plan;
+mod progress;
 
+use std::fmt;
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use crate::cache::{CacheError, LockMode, LockOptions, PipelineLock, StageKey, Store};
-use crate::run::RunError;
+use crate::config::Pipeline;
+pub use execute::{Failure, RunOptions, RunOutcome, run};
+pub use inspect::{StageStatus, State, dag, explain, gc, status, status_text};
+pub use outputs::{Ctx, OutputError, Outputs, ResultError};
+pub use plan::{Plan, Planner, Stage};
 
-pub use execute::{RunOptions, RunOutcome, run};
+/// What the engine needs of a stage id: a text form (`select/imu1`) for the lock file, the
+/// command line and messages that parses back, and equality.
+pub trait Id: Clone + Eq + fmt::Display + FromStr + fmt::Debug + Send + Sync {}
+
+impl<T: Clone + Eq + fmt::Display + FromStr + fmt::Debug + Send + Sync> Id for T {}
+
+/// A set of stage kinds: how a pipeline is planned into stage instances, how one instance
+/// runs, and the summary of a complete run.
+pub trait Catalogue {
+    /// Identifies a stage instance.
+    type Id: Id;
+    /// Why a stage (or the summary) failed.
+    type Error: std::error::Error + Send + Sync + 'static;
+    /// What a complete run sums up to (printed and written by the caller's choice).
+    type Summary;
+
+    /// Every stage instance of `p`, dependencies first.
+    fn plan(p: &Pipeline) -> Plan<Self::Id>;
+
+    /// Run stage `id`, reading the results of the stages it depends on through `ctx`.
+    ///
+    /// # Errors
+    /// Whatever the stage's body reports.
+    fn run(ctx: &Ctx<'_, Self::Id>, id: &Self::Id) -> Result<Outputs, Self::Error>;
+
+    /// The summary of a run whose every stage has a result, with its files (path relative
+    /// to the output folder → bytes).
+    ///
+    /// # Errors
+    /// A result that cannot be read.
+    fn summary(
+        ctx: &Ctx<'_, Self::Id>,
+    ) -> Result<(Self::Summary, Vec<(String, Vec<u8>)>), Self::Error>;
+}
 
 /// Where a pipeline's cache and lock file live.
 #[derive(Clone, Debug)]
@@ -60,8 +100,8 @@ impl Locations {
     }
 }
 
-/// Why the engine could not do what was asked (a failing stage is a [`RunError`] in
-/// [`RunOutcome::errors`] instead, unless it stops the run's summary).
+/// Why the engine could not do what was asked (a failing stage is reported in
+/// [`RunOutcome::errors`] instead).
 #[derive(Debug, thiserror::Error, miette::Diagnostic)]
 pub enum EngineError {
     /// The cache or the lock file could not be read or written.
@@ -75,14 +115,14 @@ pub enum EngineError {
     #[error("the report needs results that are missing or stale in the cache:\n  {}", stages.join("\n  "))]
     #[diagnostic(help("run `driftlab run` on the pipeline first"))]
     NotCached { stages: Vec<String> },
-    /// Writing the summary after the stages failed.
+    /// A cached stage's files could not be put into the output folder.
     #[error(transparent)]
-    Run(RunError),
+    Output(#[from] OutputError),
 }
 
 /// Open the cache folder for `mode` (exclusive for a run, shared for inspection), saying
 /// so on stderr while another run holds it.
-pub(crate) fn open_store(dir: &Path, mode: LockMode) -> Result<Store, CacheError> {
+fn open_store(dir: &Path, mode: LockMode) -> Result<Store, CacheError> {
     let opts = match mode {
         LockMode::Exclusive => LockOptions::exclusive(),
         LockMode::Shared => LockOptions::shared(),
@@ -92,7 +132,7 @@ pub(crate) fn open_store(dir: &Path, mode: LockMode) -> Result<Store, CacheError
 
 /// Why a stage without a cached result must run: what changed since the lock file's
 /// entry, or that it never ran.
-pub(crate) fn lock_reason(lock: Option<&PipelineLock>, id: &str, key: &StageKey) -> String {
+fn lock_reason(lock: Option<&PipelineLock>, id: &str, key: &StageKey) -> String {
     let Some(entry) = lock.and_then(|l| l.stages.get(id)) else {
         return "never run".to_owned();
     };

@@ -1,23 +1,29 @@
 //! What stages produce and how later stages read it: [`Outputs`] (a typed result as CBOR,
-//! a text and files under the output folder), [`Results`] (every stage's outputs during a
-//! run, read from the cache on demand) and [`Memo`] (large in-memory values, such as logs,
-//! shared by the stages of one run without being cached).
+//! named data objects such as an ingested log, a text and files under the output folder),
+//! [`Results`] (every stage's outputs during a run, read from the cache on demand) and
+//! [`Ctx`], the view of them a stage body gets.
 //!
 //! Later stages always read an upstream result from its CBOR bytes, whether it was just
 //! computed or read from the cache, so a run gives the same numbers however much of it was
 //! cached.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::cache::{CacheError, RunRecord, Store};
+use super::Id;
+use super::plan::{Plan, Stage};
+use crate::cache::{CacheError, FileHasher, RunRecord, Store};
+use crate::config::Pipeline;
 
-/// Object names of a stage's run record: `result`, `text` and `files/<relative path>`.
+/// Object names of a stage's run record: `result`, `text`, `data/<name>` and
+/// `files/<relative path>`.
 const RESULT: &str = "result";
 const TEXT: &str = "text";
+const DATA: &str = "data/";
 const FILES: &str = "files/";
 
 /// What one stage instance produced.
@@ -28,6 +34,8 @@ pub struct Outputs {
     pub result: Vec<u8>,
     /// Its part of `summary.txt`.
     pub text: String,
+    /// Named values later stages read besides the result (e.g. an ingested log), as CBOR.
+    pub data: Vec<(String, Vec<u8>)>,
     /// Files under the output folder: relative path (with `/`) → bytes.
     pub files: Vec<(String, Vec<u8>)>,
 }
@@ -49,6 +57,13 @@ impl Outputs {
         self
     }
 
+    /// Add the named value `value` (CBOR), which later stages read with [`Ctx::data`].
+    pub fn data<T: Serialize + ?Sized>(&mut self, name: &str, value: &T) {
+        let mut bytes = Vec::new();
+        ciborium::into_writer(value, &mut bytes).expect("stage data serialise");
+        self.data.push((name.to_owned(), bytes));
+    }
+
     /// Add a file under the output folder.
     pub fn file(&mut self, relative: impl Into<String>, bytes: Vec<u8>) {
         self.files.push((relative.into(), bytes));
@@ -67,6 +82,9 @@ impl Outputs {
         let mut m = BTreeMap::new();
         m.insert(RESULT.to_owned(), self.result);
         m.insert(TEXT.to_owned(), self.text.into_bytes());
+        for (name, bytes) in self.data {
+            m.insert(format!("{DATA}{name}"), bytes);
+        }
         for (rel, bytes) in self.files {
             m.insert(format!("{FILES}{rel}"), bytes);
         }
@@ -98,6 +116,8 @@ pub enum ResultError {
     Cache(#[from] CacheError),
     #[error("the result of stage `{stage}` has not been computed")]
     Absent { stage: String },
+    #[error("stage `{stage}` is not in the plan")]
+    NotPlanned { stage: String },
     #[error(
         "the cached result of stage `{stage}` cannot be read: {message}; re-run with `--force {stage}`"
     )]
@@ -171,13 +191,18 @@ impl<'a> Results<'a> {
         Ok(b)
     }
 
-    /// The typed result of stage `i`.
-    pub fn result<T: DeserializeOwned>(&self, i: usize) -> Result<T, ResultError> {
-        let bytes = self.bytes(i, RESULT)?;
+    /// The object `name` of stage `i`, decoded from CBOR.
+    fn decode<T: DeserializeOwned>(&self, i: usize, name: &str) -> Result<T, ResultError> {
+        let bytes = self.bytes(i, name)?;
         ciborium::from_reader(bytes.as_slice()).map_err(|e| ResultError::Unreadable {
             stage: self.ids[i].clone(),
             message: e.to_string(),
         })
+    }
+
+    /// The typed result of stage `i`.
+    pub fn result<T: DeserializeOwned>(&self, i: usize) -> Result<T, ResultError> {
+        self.decode(i, RESULT)
     }
 
     /// The text of stage `i`.
@@ -190,36 +215,87 @@ impl<'a> Results<'a> {
     }
 }
 
-/// Values shared by the stages of one run without being cached (an ingested log read by
-/// the ingest, characterise and navigate stages; a simulated drive read by each of its
-/// filter variants). Nothing is locked while a value is computed: a stage may be waiting in
-/// rayon's scheduler and run another stage on the same thread, so waiting for a value in
-/// progress could deadlock. Two stages asking at the same moment may both compute it; the
-/// first stored copy is kept (values are deterministic). Failures are not remembered.
-pub struct Memo<V> {
-    values: Mutex<HashMap<String, Arc<V>>>,
+/// An output file that could not be written.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+#[error("cannot write `{path}`: {source}")]
+pub struct OutputError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
 }
 
-impl<V> Default for Memo<V> {
-    fn default() -> Self {
-        Memo {
-            values: Mutex::new(HashMap::new()),
-        }
-    }
+/// What a stage body sees: the pipeline, the plan, and the results of every stage so far
+/// (those it depends on are complete).
+pub struct Ctx<'a, I> {
+    pub p: &'a Pipeline,
+    plan: &'a Plan<I>,
+    results: &'a Results<'a>,
+    /// The run's file hasher (memoised: input files the keys hashed are not read again).
+    pub hasher: &'a FileHasher,
 }
 
-impl<V> Memo<V> {
-    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, Arc<V>>> {
-        self.values.lock().unwrap_or_else(|e| e.into_inner())
+impl<'a, I: Id> Ctx<'a, I> {
+    /// A view of `results` of the stages of `plan`.
+    pub(crate) fn new(
+        p: &'a Pipeline,
+        plan: &'a Plan<I>,
+        results: &'a Results<'a>,
+        hasher: &'a FileHasher,
+    ) -> Self {
+        Ctx {
+            p,
+            plan,
+            results,
+            hasher,
+        }
     }
 
-    /// The value of `key`, computed by `f` if it is not known yet.
-    pub fn get_or_try<E>(&self, key: &str, f: impl FnOnce() -> Result<V, E>) -> Result<Arc<V>, E> {
-        if let Some(v) = self.lock().get(key) {
-            return Ok(v.clone());
+    fn index(&self, id: &I) -> Result<usize, ResultError> {
+        self.plan.index(id).ok_or_else(|| ResultError::NotPlanned {
+            stage: id.to_string(),
+        })
+    }
+
+    /// Whether stage `id` is in the plan.
+    pub fn planned(&self, id: &I) -> bool {
+        self.plan.index(id).is_some()
+    }
+
+    /// The result of stage `id`.
+    pub fn result<T: DeserializeOwned>(&self, id: &I) -> Result<T, ResultError> {
+        self.results.result(self.index(id)?)
+    }
+
+    /// The result of stage `id`, `None` when the plan has no such stage.
+    pub fn maybe<T: DeserializeOwned>(&self, id: &I) -> Result<Option<T>, ResultError> {
+        match self.plan.index(id) {
+            Some(i) => Ok(Some(self.results.result(i)?)),
+            None => Ok(None),
         }
-        let v = Arc::new(f()?);
-        Ok(self.lock().entry(key.to_owned()).or_insert(v).clone())
+    }
+
+    /// The named data object `name` of stage `id` (see [`Outputs::data`]).
+    pub fn data<T: DeserializeOwned>(&self, id: &I, name: &str) -> Result<T, ResultError> {
+        self.results
+            .decode(self.index(id)?, &format!("{DATA}{name}"))
+    }
+
+    /// The text of stage `id`, `None` when the plan has no such stage.
+    pub fn text(&self, id: &I) -> Result<Option<String>, ResultError> {
+        match self.plan.index(id) {
+            Some(i) => Ok(Some(self.results.text(i)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Every stage of the plan, in plan order.
+    pub fn stages(&self) -> &'a [Stage<I>] {
+        &self.plan.stages
+    }
+
+    /// The run record of stage `i` of [`Ctx::stages`], when it ran or was found cached.
+    pub fn record(&self, i: usize) -> Option<RunRecord> {
+        self.results.record(i)
     }
 }
 
@@ -268,26 +344,5 @@ mod tests {
             cached.result::<String>(0),
             Err(ResultError::Unreadable { .. })
         ));
-    }
-
-    #[test]
-    fn a_memo_computes_once_and_forgets_failures() {
-        let memo: Memo<u32> = Memo::default();
-        let mut calls = 0;
-        let e: Result<Arc<u32>, &str> = memo.get_or_try("a", || {
-            calls += 1;
-            Err("no")
-        });
-        assert!(e.is_err());
-        for _ in 0..3 {
-            let v = memo
-                .get_or_try::<()>("a", || {
-                    calls += 1;
-                    Ok(7)
-                })
-                .unwrap();
-            assert_eq!(*v, 7);
-        }
-        assert_eq!(calls, 2);
     }
 }

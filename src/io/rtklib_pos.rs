@@ -49,6 +49,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::calendar::{days_from_civil, days_in_month};
 use crate::io::error::IoError;
 
 /// RTKLIB solution quality `Q` of an integer-ambiguity fixed RTK solution (the best).
@@ -312,28 +313,6 @@ const LEAP_SECOND_DATES: [(i64, u32, u32); 18] = [
     (2015, 7, 1),
     (2017, 1, 1),
 ];
-
-/// Days since 1970-01-01 of a proleptic Gregorian date (negative before it).
-const fn days_from_civil(year: i64, month: u32, day: u32) -> i64 {
-    // Count years from March so that the leap day is the last day of the counted year.
-    let y = if month <= 2 { year - 1 } else { year };
-    let era = y.div_euclid(400);
-    let year_of_era = y - era * 400;
-    let month_from_march = (month as i64 + 9) % 12;
-    let day_of_year = (153 * month_from_march + 2) / 5 + day as i64 - 1;
-    let day_of_era = year_of_era * 365 + year_of_era / 4 - year_of_era / 100 + day_of_year;
-    era * 146_097 + day_of_era - 719_468
-}
-
-/// Number of days in `month` (1–12) of `year` (Gregorian).
-fn days_in_month(year: i64, month: u32) -> u32 {
-    match month {
-        2 if (year % 4 == 0 && year % 100 != 0) || year % 400 == 0 => 29,
-        2 => 28,
-        4 | 6 | 9 | 11 => 30,
-        _ => 31,
-    }
-}
 
 /// GPS − UTC, s, on the UTC day `utc_day` (days since the GPS epoch).
 fn gps_minus_utc_s(utc_day: i64) -> i64 {
@@ -1051,18 +1030,12 @@ mod tests {
 
     #[test]
     fn real_drive0708_file() {
-        let dir = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/dynamic/drive0708"
-        );
-        let pos_path = Path::new(dir).join("gnss_1934_sf.pos");
-        if !pos_path.exists() {
-            eprintln!(
-                "skipping: ../shared/data not found at {}",
-                pos_path.display()
-            );
+        let Some(pos_path) = crate::test_data::data_file(
+            "real_drive0708_file",
+            "dynamic/drive0708/gnss_1934_sf.pos",
+        ) else {
             return;
-        }
+        };
         let file = read_pos(&pos_path).unwrap();
         assert_eq!(file.time_system, TimeSystem::Gpst);
         assert_eq!(file.epochs.len(), 2_197);
@@ -1077,7 +1050,7 @@ mod tests {
         assert_eq!(first.sd_ned_m, [0.0098995, 0.0098995, 0.0100]);
 
         // Cross-check every epoch with the publisher's CSV of the same solution.
-        let csv = std::fs::read_to_string(Path::new(dir).join("gnss_rtk.csv")).unwrap();
+        let csv = std::fs::read_to_string(pos_path.with_file_name("gnss_rtk.csv")).unwrap();
         let rows: Vec<Vec<f64>> = csv
             .lines()
             .filter(|l| !l.starts_with('#') && !l.trim().is_empty())

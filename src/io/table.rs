@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use polars::prelude::*;
 
-use crate::config::units::suggest;
 use crate::io::error::IoError;
+use crate::suggest::suggest;
 
 /// The container format of a table file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -21,6 +21,9 @@ pub const WGS84_E2: f64 = WGS84_F * (2.0 - WGS84_F);
 pub const WGS84_B_M: f64 = WGS84_A_M * (1.0 - WGS84_F);
 /// WGS-84 Earth rotation rate ω_ie [rad/s].
 pub const WGS84_OMEGA_IE_RAD_S: f64 = 7.292_115_146_7e-5;
+/// Standard gravity g₀ [m/s²] (CGPM 1901): the `g` of specific-force units (1 mg = 1e-3 g₀)
+/// and the default gravity of a level accelerometer at rest.
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.806_65;
 
 /// A geodetic position: latitude and longitude [rad], ellipsoidal height [m].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -8,15 +8,10 @@ use crate::config::Pipeline;
 use crate::report::model::{Block, Provenance, REPORT_SCHEMA, Report, RunInfo, Section};
 use crate::report::plots::PlotError;
 use crate::report::provenance::ProvenanceError;
-use crate::report::selection::choice_text;
 use crate::report::{comparison, figures, tables};
 use crate::stages::calibrate::CalibrationResult;
 use crate::stages::characterise::ChannelResult;
-use crate::stages::select::ModelSelection;
-
-/// The version of the report (the `report` stage): bump it when the report's content
-/// changes.
-pub const VERSION: u32 = 1;
+use crate::stages::select::{ModelSelection, choice_text};
 
 /// Why the report could not be built.
 #[derive(Debug, thiserror::Error)]

@@ -2,13 +2,12 @@
 //! parameter side by side with its spread, and the overlaid Allan deviations and wavelet
 //! variances per channel.
 
+use crate::display::{Quantity, physical_display, to_display};
 use crate::imu_log::{ChannelId, Sensor};
 use crate::report::build::UnitReport;
-use crate::report::characterisation::quantity;
 use crate::report::figures::{figure, tau_axes};
 use crate::report::model::{Block, Cell, Column, Section, Table};
 use crate::report::plots::{PlotError, Series, Stroke};
-use crate::report::units::{physical_display, to_display};
 use crate::stages::characterise::{ChannelResult, WvUsed};
 use crate::stochastic::allan::NoiseTerm;
 
@@ -96,7 +95,7 @@ pub(crate) fn section(units: &[UnitReport]) -> Result<Section, PlotError> {
     for ch in channels(units) {
         let s = ch.sensor;
         let term = |t: NoiseTerm| {
-            let unit = to_display(s, quantity(t), 1.0).1;
+            let unit = to_display(s, Quantity::of_noise_term(t), 1.0).1;
             let values: Vec<Option<f64>> = units
                 .iter()
                 .map(|u| {
@@ -106,7 +105,7 @@ pub(crate) fn section(units: &[UnitReport]) -> Result<Section, PlotError> {
                         NoiseTerm::BI => rd.bias_instability.map(|x| x.value),
                         _ => rd.random_walk.map(|x| x.value),
                     }?;
-                    Some(to_display(s, quantity(t), v).0)
+                    Some(to_display(s, Quantity::of_noise_term(t), v).0)
                 })
                 .collect();
             (unit, values)

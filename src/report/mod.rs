@@ -1,23 +1,17 @@
-//! Presenting results: per-stage CSV tables and text (`calibration`, `characterisation`,
-//! `selection`, display `units`), and the report — one model (`model`, built by `build` from
-//! the stages' results) rendered as self-contained HTML (`html`) and PDF (`pdf`), with figures
-//! from the generic plot builders (`plots`).
+//! The report document, and only the document: one model ([`model`], built by [`build`]
+//! from the stages' typed results) rendered as a self-contained HTML page ([`html`]) and a
+//! PDF ([`pdf`]), with tables ([`tables`], [`comparison`], [`outage_section`]) and figures
+//! from the generic plot builders ([`plots`], [`figures`]). The per-stage CSV and text
+//! writers live with their stages; the report stage itself is `stages::report`.
 
-pub mod across_units;
-pub mod build;
-pub mod calibration;
-pub mod characterisation;
+pub(crate) mod build;
 mod comparison;
-pub mod evaluation;
 mod figures;
-pub mod html;
-pub mod model;
-pub mod navigation;
+pub(crate) mod html;
+pub(crate) mod model;
 pub(crate) mod outage_section;
-pub mod output;
-pub mod pdf;
-pub mod plots;
-pub mod provenance;
-pub mod selection;
+pub(crate) mod output;
+pub(crate) mod pdf;
+pub(crate) mod plots;
+pub(crate) mod provenance;
 mod tables;
-pub mod units;

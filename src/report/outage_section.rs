@@ -8,9 +8,8 @@ use std::ops::Range;
 
 use crate::report::figures::figure;
 use crate::report::model::{Block, Cell, Column, Figure, Section, Table};
-use crate::report::navigation::SUMMARY_STATS;
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
-use crate::run::{DriveSummary, VariantSummary};
+use crate::stages::navigate::{DriveSummary, SUMMARY_STATS, VariantSummary};
 
 /// Palette index of the reference track (black) and of its outage stretches (orange).
 const REFERENCE_COLOUR: usize = 6;

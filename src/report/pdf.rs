@@ -209,6 +209,10 @@ mod tests {
             .arg("-")
             .output()
         else {
+            assert!(
+                std::env::var_os("DRIFTLAB_REQUIRE_TOOLS").is_none_or(|v| v.is_empty() || v == "0"),
+                "`pdftotext` not installed, and DRIFTLAB_REQUIRE_TOOLS is set"
+            );
             eprintln!("skipping the text check: `pdftotext` not installed");
             return;
         };

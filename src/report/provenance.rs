@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use crate::config::Pipeline;
-use crate::config::pipeline::{CalibrationSource, ImuSource};
 use crate::report::model::{InputFile, Provenance, StageProvenance};
 
 /// Why an input could not be hashed.
@@ -14,43 +13,6 @@ use crate::report::model::{InputFile, Provenance, StageProvenance};
 pub struct ProvenanceError {
     pub path: PathBuf,
     pub message: String,
-}
-
-/// Every data file the pipeline reads: (unit, role, path), in pipeline order.
-pub(crate) fn input_files(p: &Pipeline) -> Vec<(String, &'static str, PathBuf)> {
-    let mut out = Vec::new();
-    for u in &p.units {
-        let mut add = |role, path: &Path| out.push((u.id.clone(), role, path.to_path_buf()));
-        for (role, src) in [("static", &u.static_log), ("dynamic", &u.dynamic)] {
-            if let Some(ImuSource::File { spec, .. }) = src {
-                add(role, &spec.path);
-            }
-        }
-        for (role, src) in [("gnss", &u.gnss), ("reference", &u.reference)] {
-            if let Some(spec) = src {
-                add(role, &spec.path);
-            }
-        }
-        if let Some(c) = &u.calibration
-            && let CalibrationSource::File {
-                spec,
-                windows,
-                static_gyro,
-            } = &c.source
-        {
-            add("calibration", &spec.path);
-            let own = windows
-                .iter()
-                .chain(static_gyro.as_ref().map(|g| &g.window))
-                .filter_map(|w| w.path.as_deref());
-            for path in own {
-                add("calibration", path);
-            }
-        }
-    }
-    out.sort_by(|a, b| (&a.0, a.1, &a.2).cmp(&(&b.0, b.1, &b.2)));
-    out.dedup();
-    out
 }
 
 /// The resolved analysis, model-selection and navigation parameters as JSON.
@@ -98,7 +60,7 @@ pub fn provenance(
     hash_file: impl Fn(&Path) -> Result<String, String>,
 ) -> Result<Provenance, ProvenanceError> {
     let mut inputs = Vec::new();
-    for (unit, role, path) in input_files(p) {
+    for (unit, role, path) in p.input_files() {
         let fail = |message: String| ProvenanceError {
             path: path.clone(),
             message,

@@ -3,12 +3,10 @@
 //! the contamination test per axis, the candidate models ranked by WIC (Table 4 with the
 //! criterion values) and the selected model's parameters with intervals (Table 5).
 
+use crate::display::{Quantity, display_unit, physical_display, to_display};
 use crate::imu_log::Sensor;
-use crate::report::calibration::rows as calibration_rows;
-use crate::report::characterisation::quantity;
 use crate::report::model::{Cell, Column, Table};
-use crate::report::units::{Quantity, display_unit, physical_display, to_display};
-use crate::stages::calibrate::CalibrationResult;
+use crate::stages::calibrate::{CalibrationResult, rows as calibration_rows};
 use crate::stages::characterise::{ChannelResult, WvUsed};
 use crate::stages::select::ModelSelection;
 use crate::stochastic::acf::GmFit;
@@ -143,7 +141,7 @@ pub(crate) fn gauss_markov(unit: &str, sensor: Sensor, results: &[ChannelResult]
 /// Table 3: the Allan-variance noise terms (slope reading; B at the minimum) in the paper's
 /// units, with the white-noise density and random walk per √Hz.
 pub(crate) fn allan_terms(unit: &str, sensor: Sensor, results: &[ChannelResult]) -> Option<Table> {
-    let u = |term| display_unit(sensor, quantity(term));
+    let u = |term| display_unit(sensor, Quantity::of_noise_term(term));
     let (nd, rw) = density_units(sensor);
     let mut t = Table::new(
         format!("{unit}-allan-{}", sensor.name()),
@@ -164,7 +162,9 @@ pub(crate) fn allan_terms(unit: &str, sensor: Sensor, results: &[ChannelResult])
     for r in results.iter().filter(|r| r.channel.sensor == sensor) {
         let Some(a) = &r.allan else { continue };
         let rd = &a.reading;
-        let disp = |term, v: Option<f64>| v.map(|v| to_display(sensor, quantity(term), v).0);
+        let disp = |term, v: Option<f64>| {
+            v.map(|v| to_display(sensor, Quantity::of_noise_term(term), v).0)
+        };
         let wn = rd.white_noise.map(|s| s.value);
         let k = rd.random_walk.map(|s| s.value);
         t.push(vec![

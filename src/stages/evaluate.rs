@@ -1,10 +1,19 @@
-//! The evaluation of models at given parameters (`[[models.evaluate]]`: a datasheet, a
-//! publication): on each axis they describe, the GMWM objective and the implied wavelet
-//! variance of the given parameters, beside the GMWM fit of the same structure (started from
-//! the given parameters too, so its objective is never the larger).
+//! The evaluation `evaluate/<unit>` of models at given parameters (`[[models.evaluate]]`: a
+//! datasheet, a publication): on each axis they describe, the GMWM objective and the implied
+//! wavelet variance of the given parameters, beside the GMWM fit of the same structure
+//! (started from the given parameters too, so its objective is never the larger). Writes
+//! `<unit>/evaluation.json`, `evaluation.csv` and `evaluation_wv.csv`.
+
+use std::fmt::Write as _;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::select::{gmwm_input, gmwm_reads};
+use super::{Ctx, Planner, Scope, StageError, StageId};
+use crate::engine::Outputs;
+use crate::io::artefact::{CsvTable, num};
 
 use crate::config::pipeline::{GivenModel, ModelsSpec};
 use crate::imu_log::ChannelId;
@@ -14,8 +23,11 @@ use crate::stochastic::physical_model::processes;
 use crate::stochastic::process::Process;
 use crate::stochastic::selection::AxisInput;
 
+/// The kind's name in stage ids.
+pub(super) const NAME: &str = "evaluate";
+
 /// Version of this stage's algorithm; bump when its outputs would change.
-pub const VERSION: u32 = 1;
+pub(super) const VERSION: u32 = 1;
 
 /// Why a given model could not be evaluated.
 #[derive(Debug, thiserror::Error)]
@@ -24,6 +36,42 @@ pub struct EvaluateError {
     pub name: String,
     pub channel: ChannelId,
     pub message: String,
+}
+
+/// Plan `evaluate/<unit>` for a unit with a GMWM input when `[[models.evaluate]]` is given.
+pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
+    let (Scope::Unit(u), Some(models)) = (scope, &b.p.models) else {
+        return;
+    };
+    if models.evaluate.is_empty() {
+        return;
+    }
+    let Some((reads, files, wv)) = gmwm_reads(u) else {
+        return;
+    };
+    let params = json!({ "set": models.set, "options": models.options, "wv": wv,
+                         "evaluate": models.evaluate });
+    b.push(
+        StageId::Evaluate { unit: u.id.clone() },
+        (NAME, VERSION),
+        &reads,
+        params,
+        files,
+    );
+}
+
+/// `evaluate/<unit>`: the models at given parameters against the unit's wavelet variance.
+pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
+    let models = ctx.p.models.as_ref().expect("planned with [models]");
+    let (axes, dt_s) = gmwm_input(ctx, ctx.p.unit(unit))?;
+    let given = evaluate_given(&axes, dt_s, models)
+        .map_err(|e| StageError::analysis(format_args!("unit `{unit}`"), e))?;
+    let mut out = Outputs::new(&given).with_text(text(&given));
+    out.json_file(format!("{unit}/evaluation.json"), &given);
+    for (name, table) in tables(&given, &axes, dt_s) {
+        out.file(format!("{unit}/{name}"), table.to_text().into_bytes());
+    }
+    Ok(out)
 }
 
 /// A given model on one axis.
@@ -47,7 +95,7 @@ pub struct GivenEvaluation {
 ///
 /// # Errors
 /// [`EvaluateError`] when a structure cannot be fitted from the levels available.
-pub fn evaluate_given(
+fn evaluate_given(
     axes: &[AxisInput],
     dt_s: f64,
     spec: &ModelsSpec,
@@ -91,6 +139,85 @@ pub fn evaluate_given(
             })
         })
         .collect()
+}
+
+/// The artefact tables: (file name, table).
+fn tables(
+    evaluations: &[GivenEvaluation],
+    axes: &[AxisInput],
+    dt_s: f64,
+) -> Vec<(&'static str, CsvTable)> {
+    let mut summary = CsvTable::new(&[
+        "name",
+        "channel",
+        "model",
+        "objective_given",
+        "objective_fitted",
+        "objective_ratio",
+    ]);
+    let mut wv = CsvTable::new(&[
+        "name",
+        "channel",
+        "scale_samples",
+        "scale_s",
+        "empirical",
+        "implied_given",
+        "implied_fitted",
+        "unit",
+    ]);
+    for e in evaluations {
+        let ch = e.channel.to_string();
+        summary.push(vec![
+            e.name.clone(),
+            ch.clone(),
+            e.model.to_string(),
+            num(e.given.objective),
+            num(e.fitted.objective),
+            num(e.given.objective / e.fitted.objective),
+        ]);
+        let Some(axis) = axes.iter().find(|a| a.channel == e.channel) else {
+            continue;
+        };
+        let unit = format!("({})^2", e.channel.sensor.si_unit());
+        for (k, tau) in e.given.implied.scales.iter().enumerate() {
+            let empirical = axis
+                .wv
+                .scales
+                .iter()
+                .position(|s| s == tau)
+                .map_or(f64::NAN, |j| axis.wv.variance[j]);
+            wv.push(vec![
+                e.name.clone(),
+                ch.clone(),
+                num(*tau),
+                num(tau * dt_s),
+                num(empirical),
+                num(e.given.implied.total[k]),
+                num(e.fitted.implied.total[k]),
+                unit.clone(),
+            ]);
+        }
+    }
+    vec![("evaluation.csv", summary), ("evaluation_wv.csv", wv)]
+}
+
+/// The text summary: one line per model and axis.
+fn text(evaluations: &[GivenEvaluation]) -> String {
+    let mut t = String::new();
+    let _ = writeln!(t, "    models at given parameters (GMWM objective [-]):");
+    for e in evaluations {
+        let _ = writeln!(
+            t,
+            "      {:<12} {:<8} {:<12} given {:.4e}, fitted {:.4e} ({:.3}×)",
+            e.name,
+            e.channel.to_string(),
+            e.model.to_string(),
+            e.given.objective,
+            e.fitted.objective,
+            e.given.objective / e.fitted.objective
+        );
+    }
+    t
 }
 
 #[cfg(test)]

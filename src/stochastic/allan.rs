@@ -2427,12 +2427,20 @@ mod tests {
     }
 
     #[test]
-    fn result_types_serialize() {
-        fn serializable<T: Serialize>(_: &T) {}
+    fn results_round_trip_through_the_cache_format() {
+        fn round_trip<T: Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug>(
+            v: &T,
+        ) {
+            let mut bytes = Vec::new();
+            ciborium::into_writer(v, &mut bytes).unwrap();
+            let back: T = ciborium::from_reader(bytes.as_slice()).unwrap();
+            assert_eq!(&back, v);
+        }
         let x = simulate_model(&[Process::WhiteNoise { sigma2: 1.0 }], 256, 9, 0);
         let av = allan_variance(&x, 0.01, &AllanOptions::default()).unwrap();
-        serializable(&av);
-        serializable(&read_noise_terms(&av, &ReadingOptions::default()));
-        serializable(&AllanOptions::avar_compat());
+        assert!(av.points.iter().all(|p| p.avar.is_finite() && p.avar > 0.0));
+        round_trip(&av);
+        round_trip(&read_noise_terms(&av, &ReadingOptions::default()));
+        round_trip(&AllanOptions::avar_compat());
     }
 }

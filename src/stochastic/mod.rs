@@ -1,8 +1,18 @@
-//! Pure numerics of stochastic error modelling: the process catalogue (`process.rs`) and the
-//! analyses of static logs — autocorrelation with the Gauss–Markov fit (`acf.rs`), Allan
-//! variance with noise-term readings (`allan.rs`), Haar wavelet variance, classical and robust
-//! (`wavelet.rs`), and the contamination test (`contamination.rs`). Slices in, plain structs
-//! out; no files, no polars.
+//! Pure numerics of stochastic error modelling. Slices in, plain structs out; no files, no
+//! polars.
+//!
+//! - [`process`]: the one process catalogue (WN, QN, RW, DR, GM/AR1): parameters with their
+//!   physical names and units, implied Haar WV and Allan variance, PSD, simulation,
+//!   per-sample ↔ continuous-time conversion, state-space form;
+//! - [`model`]: a model as data (`3GM+WN+RW`), model sets and presets (`paper-44`);
+//! - [`physical_model`]: models given in physical units (datasheets, publications);
+//! - [`acf`]: autocorrelation and the first-order Gauss–Markov fit;
+//! - [`allan`]: Allan variance with confidence intervals and the noise-term readings;
+//! - [`wavelet`]: classical and robust Haar wavelet variance with confidence intervals;
+//! - [`contamination`]: the robust-versus-classical contamination test;
+//! - [`gmwm`]: the generalised method of wavelet moments;
+//! - [`selection`]: the Wavelet Information Criterion and the ranking of a model set;
+//! - [`distributions`]: the normal and chi-square quantiles the intervals need.
 
 pub mod acf;
 pub mod allan;

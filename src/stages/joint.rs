@@ -1,94 +1,96 @@
-//! The model-selection stage: the GMWM of every model of the set on every axis of a unit (the
-//! wavelet variance the contamination test chose), ranked by the WIC per axis, and one model
-//! structure per sensor type — the structure the extended filter is built from.
+//! The joint fit `joint` of `[models] joint = ["imu1", …]`: the multi-signal GMWM (per axis
+//! one parameter set fitted to the stacked wavelet variances of the listed units, with
+//! block-diagonal weights), ranked over the model set and chosen per sensor type. Writes
+//! `across-units/joint_selection.json` and `joint_{ranking,selected_model,implied_wv}.csv`.
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
 
+use super::select::{ModelSelection, SelectError, gmwm_input, gmwm_reads};
+use super::{Ctx, Planner, Scope, StageError, StageId};
 use crate::config::pipeline::ModelsSpec;
-use crate::imu_log::{ChannelId, Sensor};
-use crate::stages::characterise::{ChannelResult, WvUsed};
-use crate::stochastic::gmwm::GmwmFit;
-use crate::stochastic::selection::{
-    AxisInput, Ranking, SelectionError, SensorSelection, rank_axes, rank_replicates,
-    select_per_sensor,
-};
+use crate::engine::Outputs;
+use crate::imu_log::ChannelId;
+use crate::stochastic::selection::{AxisInput, SelectionError, rank_replicates, select_per_sensor};
 use crate::stochastic::wavelet::WaveletVariance;
 
+/// The kind's name in stage ids.
+pub(super) const NAME: &str = "joint";
+
 /// Version of this stage's algorithm; bump when its outputs would change.
-pub const VERSION: u32 = 1;
+pub(super) const VERSION: u32 = 1;
 
-/// Why the selection could not run.
-#[derive(Debug, thiserror::Error)]
-#[error("model selection: {0}")]
-pub struct SelectError(#[from] pub SelectionError);
+/// The folder of the stages across units.
+pub(super) const DIR: &str = "across-units";
 
-/// The rankings of a unit and the structure chosen per sensor type.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ModelSelection {
-    /// Sampling interval of the static log [s].
-    pub dt_s: f64,
-    /// One ranking per axis, in channel order.
-    pub rankings: Vec<Ranking>,
-    /// One model structure per sensor type (gyro, accel).
-    pub per_sensor: Vec<SensorSelection>,
-}
-
-impl ModelSelection {
-    /// The fit, on `channel`, of the structure chosen for its sensor type.
-    pub fn sensor_fit(&self, channel: ChannelId) -> Option<&GmwmFit> {
-        let choice = self
-            .per_sensor
-            .iter()
-            .find(|s| s.sensor == channel.sensor)?;
-        self.rankings
-            .iter()
-            .find(|r| r.channel == Some(channel))?
-            .fit(choice.index)
-    }
-
-    /// The structure chosen for `sensor`.
-    pub fn sensor_choice(&self, sensor: Sensor) -> Option<&SensorSelection> {
-        self.per_sensor.iter().find(|s| s.sensor == sensor)
-    }
-}
-
-/// The wavelet variance each characterised channel hands to the GMWM (the one the
-/// contamination test chose), with the sampling interval [s] of the log.
-pub fn axis_inputs(results: &[ChannelResult]) -> (Vec<AxisInput>, f64) {
-    let axes = results
+/// The units of `[models] joint` that have a GMWM input, in their order.
+pub(super) fn joint_units<'a>(p: &'a crate::config::Pipeline) -> Vec<&'a str> {
+    let Some(models) = &p.models else {
+        return Vec::new();
+    };
+    models
+        .joint
         .iter()
-        .filter_map(|r| {
-            let w = r.wavelet.as_ref()?;
-            Some(AxisInput {
-                channel: r.channel,
-                wv: match w.used {
-                    WvUsed::Classical => w.classical.clone(),
-                    WvUsed::Robust => w.robust.clone(),
-                },
-            })
+        .filter(|id| gmwm_reads(p.unit(id)).is_some())
+        .map(String::as_str)
+        .collect()
+}
+
+/// Plan `joint` when at least two units of `[models] joint` have a GMWM input: it reads what
+/// their selections read.
+pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
+    let (Scope::Pipeline, Some(models)) = (scope, &b.p.models) else {
+        return;
+    };
+    let units = joint_units(b.p);
+    if units.len() < 2 {
+        return;
+    }
+    let mut reads = Vec::new();
+    let mut files = Vec::new();
+    let mut wv = Map::new();
+    for unit in &units {
+        let (r, f, w) = gmwm_reads(b.p.unit(unit)).expect("filtered above");
+        reads.extend(r);
+        files.extend(f);
+        if !w.is_null() {
+            wv.insert(format!("select/{unit}"), w);
+        }
+    }
+    let params = json!({ "set": models.set, "options": models.options,
+                         "joint": models.joint, "wv": Value::Object(wv) });
+    b.push(StageId::Joint {}, (NAME, VERSION), &reads, params, files);
+}
+
+/// `joint`: one parameter set per axis fitted to the stacked wavelet variances of the
+/// listed units (those with a GMWM input).
+pub(super) fn run(ctx: &Ctx<'_>) -> Result<Outputs, StageError> {
+    let models = ctx.p.models.as_ref().expect("planned with [models]");
+    let mut inputs = Vec::new();
+    for unit in joint_units(ctx.p) {
+        inputs.push((unit, gmwm_input(ctx, ctx.p.unit(unit))?));
+    }
+    let replicates: Vec<Replicate<'_>> = inputs
+        .iter()
+        .map(|(unit, (axes, dt_s))| Replicate {
+            unit,
+            axes,
+            dt_s: *dt_s,
         })
         .collect();
-    (axes, results.first().map_or(f64::NAN, |r| r.dt_s))
-}
-
-/// Rank the model set on every axis given (sampling interval `dt_s` [s]).
-pub fn select(
-    axes: &[AxisInput],
-    dt_s: f64,
-    spec: &ModelsSpec,
-) -> Result<ModelSelection, SelectError> {
-    let rankings = rank_axes(&spec.set, axes, &spec.options)?;
-    let per_sensor = select_per_sensor(&rankings, spec.options.rule);
-    Ok(ModelSelection {
-        dt_s,
-        rankings,
-        per_sensor,
-    })
+    let joint =
+        select_joint(&replicates, models).map_err(|e| StageError::Analysis(e.to_string()))?;
+    let text = super::select::text(&joint, &models.set.name);
+    let mut out = Outputs::new(&joint).with_text(text);
+    out.json_file(format!("{DIR}/joint_selection.json"), &joint);
+    for (name, table) in super::select::tables(&joint) {
+        out.file(format!("{DIR}/joint_{name}"), table.to_text().into_bytes());
+    }
+    Ok(out)
 }
 
 /// One unit's axes for a joint fit: its id, its axes and their sampling interval [s].
-pub struct Replicate<'a> {
+pub(crate) struct Replicate<'a> {
     pub unit: &'a str,
     pub axes: &'a [AxisInput],
     pub dt_s: f64,
@@ -115,7 +117,7 @@ pub enum JointError {
 /// The model set fitted jointly to several units of one sensor type (the multi-signal GMWM:
 /// per axis one parameter set for the stacked wavelet variances of all units), ranked per axis
 /// and chosen per sensor type. The axes are those of the first unit.
-pub fn select_joint(
+pub(crate) fn select_joint(
     replicates: &[Replicate<'_>],
     spec: &ModelsSpec,
 ) -> Result<ModelSelection, JointError> {
@@ -169,8 +171,8 @@ pub fn select_joint(
 
 #[cfg(test)]
 mod tests {
+    use super::super::select::select;
     use super::*;
-    use crate::config::pipeline::ModelsSpec;
     use crate::imu_log::{Axis, Sensor};
     use crate::stochastic::model::ModelSet;
     use crate::stochastic::process::Process;

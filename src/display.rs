@@ -1,10 +1,12 @@
-//! The unit each kind of reported number is shown in, per sensor — the units of the paper's
-//! tables (deg/√h, deg/h, deg/h^1.5 for gyros; m/s/√h, m/s/h, m/s/h^1.5 for accelerometers).
+//! How numbers are shown: the unit each kind of reported number is shown in, per sensor —
+//! the units of the paper's tables (deg/√h, deg/h, deg/h^1.5 for gyros; m/s/√h, m/s/h,
+//! m/s/h^1.5 for accelerometers). Used by the stages' CSV/text writers and the report alike.
 
 use serde::Serialize;
 
 use crate::config::units::parse_unit;
 use crate::imu_log::Sensor;
+use crate::stochastic::allan::NoiseTerm;
 use crate::stochastic::process::SiUnit;
 
 /// What a reported number is.
@@ -22,6 +24,19 @@ pub enum Quantity {
     RandomWalk,
     /// Rate-ramp slope R.
     RateRamp,
+}
+
+impl Quantity {
+    /// The quantity an Allan noise term measures.
+    pub fn of_noise_term(term: NoiseTerm) -> Quantity {
+        match term {
+            NoiseTerm::QN => Quantity::Quantisation,
+            NoiseTerm::WN => Quantity::WhiteNoise,
+            NoiseTerm::BI => Quantity::BiasInstability,
+            NoiseTerm::RW => Quantity::RandomWalk,
+            NoiseTerm::DR => Quantity::RateRamp,
+        }
+    }
 }
 
 /// The display unit of `quantity` for `sensor`.

@@ -4,13 +4,13 @@
 
 use std::fmt::Write as _;
 
+use super::ModelSelection;
+use crate::display::{physical_display, si_text};
 use crate::io::artefact::{CsvTable, num, opt};
-use crate::report::units::{physical_display, si_text};
-use crate::stages::select::ModelSelection;
 use crate::stochastic::selection::SensorSelection;
 
 /// Every artefact table of a unit's selection: (file name, table).
-pub fn tables(s: &ModelSelection) -> Vec<(&'static str, CsvTable)> {
+pub(crate) fn tables(s: &ModelSelection) -> Vec<(&'static str, CsvTable)> {
     let mut ranking = CsvTable::new(&[
         "channel",
         "index",
@@ -139,7 +139,7 @@ pub(crate) fn choice_text(c: &SensorSelection) -> String {
 }
 
 /// The text summary: the structure per sensor type and the best three models per axis.
-pub fn text(s: &ModelSelection, set_name: &str) -> String {
+pub(crate) fn text(s: &ModelSelection, set_name: &str) -> String {
     let mut t = String::new();
     let _ = writeln!(t, "    model selection (GMWM + WIC over `{set_name}`):");
     for c in &s.per_sensor {

@@ -1,25 +1,91 @@
-//! The comparison across units: which model each unit (and the joint fit) selected, per axis
-//! and per sensor type, and the parameters of one common structure per sensor type side by
-//! side — one column per unit, then their mean, standard deviation and range.
+//! The comparison across units `compare`: which model each unit (and the joint fit)
+//! selected, per axis and per sensor type, and the parameters of one common structure per
+//! sensor type side by side — one column per unit, then their mean, standard deviation and
+//! range. Writes `across-units/selection_by_unit.csv` and `parameters_by_unit.csv`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use serde_json::json;
+
+use super::joint::DIR;
+use super::select::ModelSelection;
+use super::{Ctx, Planner, Scope, StageError, StageId};
+use crate::display::physical_display;
+use crate::engine::Outputs;
 use crate::imu_log::{ChannelId, Sensor};
 use crate::io::artefact::{CsvTable, num};
-use crate::report::units::physical_display;
-use crate::stages::select::ModelSelection;
 
-/// The version of the comparison across units (the `compare` stage); bump it when its
-/// tables change.
-pub const VERSION: u32 = 1;
+/// The kind's name in stage ids.
+pub(super) const NAME: &str = "compare";
+
+/// The version of the comparison across units; bump it when its tables change.
+pub(super) const VERSION: u32 = 1;
 
 /// The selections to compare: (unit id, selection); the joint fit under the id `joint`.
-pub type Selections<'a> = [(&'a str, &'a ModelSelection)];
+type Selections<'a> = [(&'a str, &'a ModelSelection)];
+
+/// The units with a model selection, in pipeline order.
+fn selected_units<'a>(b: &Planner<'a>) -> Vec<&'a str> {
+    b.stages()
+        .iter()
+        .filter_map(|s| match &s.id {
+            StageId::Select { unit } => Some(b.p.unit(unit).id.as_str()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Plan `compare` when at least two units have a selection, or there is a joint fit.
+pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
+    let (Scope::Pipeline, Some(models)) = (scope, &b.p.models) else {
+        return;
+    };
+    let mut reads: Vec<StageId> = selected_units(b)
+        .into_iter()
+        .map(|unit| StageId::Select { unit: unit.into() })
+        .collect();
+    let joint = b.index(&StageId::Joint {}).is_some();
+    if reads.len() < 2 && !joint {
+        return;
+    }
+    reads.push(StageId::Joint {});
+    let params = json!({ "set": models.set.name, "joint": models.joint });
+    b.push(
+        StageId::Compare {},
+        (NAME, VERSION),
+        &reads,
+        params,
+        Vec::new(),
+    );
+}
+
+/// `compare`: which model each unit chose, and the parameters of one common structure per
+/// unit with their spread.
+pub(super) fn run(ctx: &Ctx<'_>) -> Result<Outputs, StageError> {
+    let models = ctx.p.models.as_ref().expect("planned with [models]");
+    let mut selections: Vec<(&str, ModelSelection)> = Vec::new();
+    for s in ctx.stages() {
+        if let StageId::Select { unit } = &s.id {
+            selections.push((unit, ctx.result(&s.id)?));
+        }
+    }
+    let joint: Option<ModelSelection> = ctx.maybe(&StageId::Joint {})?;
+    let by_unit: Vec<(&str, &ModelSelection)> = selections.iter().map(|(u, s)| (*u, s)).collect();
+    let mut text = text(&by_unit, joint.as_ref(), &models.joint);
+    if let Some(t) = ctx.text(&StageId::Joint {})? {
+        text.push_str(&t);
+    }
+    let mut out = Outputs::new(&()).with_text(text);
+    for (name, table) in tables(&by_unit, joint.as_ref()) {
+        out.file(format!("{DIR}/{name}"), table.to_text().into_bytes());
+    }
+    Ok(out)
+}
 
 /// The common structure per sensor type: the joint fit's choice when given, else the index
 /// chosen by most units (ties: the smaller index).
-pub fn common_structure(
+fn common_structure(
     units: &Selections<'_>,
     joint: Option<&ModelSelection>,
 ) -> BTreeMap<Sensor, usize> {
@@ -50,10 +116,7 @@ pub fn common_structure(
 }
 
 /// The tables: (file name, table).
-pub fn tables(
-    units: &Selections<'_>,
-    joint: Option<&ModelSelection>,
-) -> Vec<(&'static str, CsvTable)> {
+fn tables(units: &Selections<'_>, joint: Option<&ModelSelection>) -> Vec<(&'static str, CsvTable)> {
     let mut all: Vec<(&str, &ModelSelection)> = units.to_vec();
     if let Some(j) = joint {
         all.push(("joint", j));
@@ -194,11 +257,7 @@ fn parameter_rows(all: &Selections<'_>, common: &BTreeMap<Sensor, usize>) -> Vec
 }
 
 /// The text summary: the structure each unit chose per sensor type, and whether they agree.
-pub fn text(
-    units: &Selections<'_>,
-    joint: Option<&ModelSelection>,
-    joint_units: &[String],
-) -> String {
+fn text(units: &Selections<'_>, joint: Option<&ModelSelection>, joint_units: &[String]) -> String {
     let mut t = String::new();
     let _ = writeln!(t, "\nacross units:");
     let mut by_sensor: BTreeMap<Sensor, Vec<String>> = BTreeMap::new();

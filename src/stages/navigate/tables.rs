@@ -6,11 +6,10 @@
 
 use std::fmt::Write as _;
 
+use super::{DriveSummary, VariantRun, VariantSummary};
 use crate::io::artefact::{CsvTable, num, opt};
 use crate::nav::error_model::StateKind;
 use crate::nav::outage::{OutageReport, Stats};
-use crate::run::{DriveSummary, VariantSummary};
-use crate::stages::navigate::VariantRun;
 
 /// Picks one statistic over the outages.
 type StatPick = fn(&Stats) -> f64;
@@ -30,7 +29,7 @@ fn state_unit(kind: StateKind, sensor_unit: &str) -> String {
 
 /// The solution of one variant: time, position, velocity, attitude, their σ, the per-channel
 /// bias estimates and every sensor-state estimate, units in the headers.
-pub fn solution_table(v: &VariantRun) -> CsvTable {
+pub(super) fn solution_table(v: &VariantRun) -> CsvTable {
     let mut header: Vec<String> = [
         "time_s",
         "lat_deg",
@@ -99,7 +98,7 @@ pub fn solution_table(v: &VariantRun) -> CsvTable {
 
 /// Per outage: window, maximum horizontal error, horizontal error at the end, maximum
 /// |height| and 3D error, maximum attitude errors and the distance travelled.
-pub fn outages_table(r: &OutageReport) -> CsvTable {
+pub(super) fn outages_table(r: &OutageReport) -> CsvTable {
     let mut t = CsvTable::new(&[
         "outage",
         "start_s",
@@ -144,7 +143,7 @@ pub fn outages_table(r: &OutageReport) -> CsvTable {
 
 /// The drift curve: horizontal error [m] against time since the outage start [s], over the
 /// outages still running at that time (their count, mean, RMS, median and maximum).
-pub fn drift_table(r: &OutageReport) -> CsvTable {
+pub(super) fn drift_table(r: &OutageReport) -> CsvTable {
     let c = &r.curve;
     let mut t = CsvTable::new(&[
         "time_since_outage_start_s",
@@ -171,7 +170,7 @@ pub fn drift_table(r: &OutageReport) -> CsvTable {
 /// after the first filter epoch], length and distance, and each variant's maximum horizontal
 /// error [m]; then rows `rms`, `mean`, `max` of those maxima and `percent_of_distance`
 /// (Σ max / Σ distance × 100).
-pub fn comparison_table(run: &DriveSummary) -> CsvTable {
+pub(crate) fn comparison_table(run: &DriveSummary) -> CsvTable {
     let mut header: Vec<String> = ["outage", "start_s", "length_s", "distance_m"]
         .map(str::to_owned)
         .to_vec();
@@ -236,7 +235,7 @@ fn outage_maxima(run: &DriveSummary, i: usize) -> (f64, Vec<Option<f64>>) {
 
 /// The text block of one drive: start, variants (states, origin, notes, run time) and the
 /// per-outage comparison.
-pub fn text(run: &DriveSummary) -> String {
+pub(super) fn text(run: &DriveSummary) -> String {
     let (drive, source) = (&run.drive, &run.source);
     let mut t = String::new();
     let s = &run.start;

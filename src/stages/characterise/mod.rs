@@ -1,9 +1,17 @@
-//! The characterisation stage: every channel of a static log through the ACF / Gauss–Markov
-//! fit, the Allan variance with its noise-term readings, the classical and robust Haar wavelet
-//! variance and the contamination test — channels in parallel.
+//! The characterisation stage `characterise/<unit>`: every channel of the unit's static log
+//! through the ACF / Gauss–Markov fit, the Allan variance with its noise-term readings, the
+//! classical and robust Haar wavelet variance and the contamination test — channels in
+//! parallel. Writes `<unit>/characterisation.json`, `allan.csv`, `wavelet.csv`, `acf.csv`,
+//! `gauss_markov.csv`, `noise_terms.csv` and `kalibr_imu.yaml`.
+
+mod tables;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::{Ctx, Planner, Role, Scope, StageError, StageId};
+use crate::engine::Outputs;
 
 use crate::config::pipeline::{AnalysisSpec, Compat, LevelChoice, WvChoice};
 use crate::imu_log::{ChannelId, ImuLog, Sensor};
@@ -18,8 +26,11 @@ use crate::stochastic::wavelet::{
     LevelConvention, Tuning, WaveletVariance, classical_and_robust_wv, max_levels,
 };
 
+/// The kind's name in stage ids.
+pub(super) const NAME: &str = "characterise";
+
 /// Version of this stage's algorithm; bump when its outputs would change.
-pub const VERSION: u32 = 1;
+pub(super) const VERSION: u32 = 1;
 
 /// Most ACF points kept for plots and artefacts (all short lags, then log-spaced).
 const ACF_POINTS: usize = 400;
@@ -27,7 +38,7 @@ const ACF_POINTS: usize = 400;
 /// Why an analysis could not run on a channel.
 #[derive(Debug, thiserror::Error)]
 #[error("analysis of {channel}: {message}")]
-pub struct StageError {
+pub struct ChannelError {
     pub channel: String,
     pub message: String,
 }
@@ -82,8 +93,46 @@ pub struct ChannelResult {
     pub wavelet: Option<WaveletResult>,
 }
 
+/// Plan `characterise/<unit>` for a unit with a static log.
+pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
+    let Scope::Unit(u) = scope else { return };
+    if u.static_log.is_none() {
+        return;
+    }
+    b.push(
+        StageId::Characterise { unit: u.id.clone() },
+        (NAME, VERSION),
+        &[super::ingest_id(&u.id, Role::Static)],
+        json!({ "analysis": b.p.analysis }),
+        Vec::new(),
+    );
+}
+
+/// `characterise/<unit>`: ACF, AV, WV and the contamination test of the static log.
+pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
+    let log = super::ingest::imu_log(ctx, unit, Role::Static)?;
+    let results =
+        characterise(&log, &ctx.p.analysis).map_err(|e| StageError::Analysis(e.to_string()))?;
+    let mut out = Outputs::new(&results).with_text(tables::text(&results));
+    out.json_file(format!("{unit}/characterisation.json"), &results);
+    for (name, table) in tables::tables(&results) {
+        out.file(format!("{unit}/{name}"), table.to_text().into_bytes());
+    }
+    if let Some(yaml) = kalibr_yaml(&results, 1.0 / log.dt_s) {
+        out.file(format!("{unit}/kalibr_imu.yaml"), yaml.into_bytes());
+    }
+    Ok(out)
+}
+
+/// The characterisation of unit `unit` (planned for units with a static log).
+pub(crate) fn results(ctx: &Ctx<'_>, unit: &str) -> Result<Option<Vec<ChannelResult>>, StageError> {
+    Ok(ctx.maybe(&StageId::Characterise {
+        unit: unit.to_owned(),
+    })?)
+}
+
 /// Characterise every channel of a static log.
-pub fn characterise(log: &ImuLog, spec: &AnalysisSpec) -> Result<Vec<ChannelResult>, StageError> {
+pub fn characterise(log: &ImuLog, spec: &AnalysisSpec) -> Result<Vec<ChannelResult>, ChannelError> {
     log.channels
         .par_iter()
         .map(|c| characterise_channel(c.id, &c.values, log.dt_s, spec))
@@ -95,8 +144,8 @@ fn characterise_channel(
     x: &[f64],
     dt: f64,
     spec: &AnalysisSpec,
-) -> Result<ChannelResult, StageError> {
-    let fail = |message: String| StageError {
+) -> Result<ChannelResult, ChannelError> {
+    let fail = |message: String| ChannelError {
         channel: id.to_string(),
         message,
     };
@@ -204,7 +253,7 @@ fn plot_lags(len: usize) -> Vec<usize> {
 /// The Kalibr `imu.yaml` of a unit from its channels' noise terms (the largest of the axes:
 /// conservative), when every gyro and accelerometer axis has both N and K. The least-squares
 /// fit is preferred; the slope reading is the fallback.
-pub fn kalibr_yaml(results: &[ChannelResult], rate_hz: f64) -> Option<String> {
+fn kalibr_yaml(results: &[ChannelResult], rate_hz: f64) -> Option<String> {
     let noise = |sensor: Sensor| -> Option<Vec<AxisNoise>> {
         let axes: Vec<&ChannelResult> = results
             .iter()

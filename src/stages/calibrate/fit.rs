@@ -1,57 +1,19 @@
-//! The calibration stage: a recorded or simulated calibration run → accelerometer and gyroscope
-//! corrections (bias, scale factor, misalignment with standard errors), applied to the unit's
-//! static and dynamic logs before any other analysis.
+//! Estimating a unit's corrections from its calibration run: the windows of a recorded run
+//! (in the calibration log or in files of their own) or of a simulated one, the six-position
+//! accelerometer fit, the rate-table gyro fit and the static gyro bias.
 
 use std::ops::Range;
 
-use serde::{Deserialize, Serialize};
-
-use crate::calibration::accelerometer::{
-    AccelCalibration, AccelPosition, least_squares, six_position,
-};
+use super::{CalibrateError, CalibrationResult};
+use crate::calibration::accelerometer::{AccelPosition, least_squares, six_position};
 use crate::calibration::gyroscope::{
-    EarthRateRemoval, GyroCalibration, GyroStaticBias, RateWindow, TableEarthRate, rate_table,
-    rate_table_least_squares, static_bias,
+    EarthRateRemoval, RateWindow, TableEarthRate, rate_table, rate_table_least_squares, static_bias,
 };
 use crate::calibration::{CalibrationError, FitMethod, Orientation, WindowStats};
 use crate::config::pipeline::{CalibrationSource, CalibrationSpec};
 use crate::imu_log::{ImuLog, Sensor};
-use crate::io::error::IoError;
 use crate::io::imu::read_imu;
 use crate::sim::calibration::simulate_calibration_run;
-
-/// Version of this stage's algorithm; bump when its outputs would change.
-pub const VERSION: u32 = 1;
-
-/// Why a calibration failed.
-#[derive(Debug, thiserror::Error)]
-pub enum CalibrateError {
-    #[error(transparent)]
-    Input(#[from] IoError),
-    /// A declared window does not lie inside the log.
-    #[error(
-        "calibration window {window:?} s of `{what}` lies outside the log (0 to {duration_s:.3} s)"
-    )]
-    Window {
-        what: String,
-        window: [f64; 2],
-        duration_s: f64,
-    },
-    /// The fit refused the data (missing or duplicated orientations, wrong rate signs, …).
-    #[error("calibration: {0}")]
-    Fit(#[from] CalibrationError),
-}
-
-/// The estimated corrections of one unit.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct CalibrationResult {
-    pub gravity_m_s2: f64,
-    pub accel: Option<AccelCalibration>,
-    /// The rate-table test.
-    pub gyro: Option<GyroCalibration>,
-    /// The static gyro bias (the gyro correction when there is no rate test).
-    pub gyro_static: Option<GyroStaticBias>,
-}
 
 /// One window in samples of the calibration log.
 struct Window {
@@ -61,7 +23,7 @@ struct Window {
 }
 
 /// Run the calibration of one unit.
-pub fn calibrate(spec: &CalibrationSpec) -> Result<CalibrationResult, CalibrateError> {
+pub(super) fn estimate(spec: &CalibrationSpec) -> Result<CalibrationResult, CalibrateError> {
     let (log, windows, gyro_static) = match &spec.source {
         CalibrationSource::Simulated(run) => {
             let sim = simulate_calibration_run(run);
@@ -227,18 +189,4 @@ fn append(log: &mut ImuLog, part: &ImuLog) {
     for (c, p) in log.channels.iter_mut().zip(&part.channels) {
         c.values.extend_from_slice(&p.values);
     }
-}
-
-/// Apply the corrections to a log (channels the calibration did not cover stay as they are).
-pub fn apply(result: &CalibrationResult, log: &ImuLog) -> Result<ImuLog, CalibrationError> {
-    let mut out = log.clone();
-    if let Some(a) = &result.accel {
-        a.fit.correction.apply_to_channels(&mut out.channels)?;
-    }
-    match (&result.gyro, &result.gyro_static) {
-        (Some(g), _) => g.fit.correction.apply_to_channels(&mut out.channels)?,
-        (None, Some(s)) => s.correction().apply_to_channels(&mut out.channels)?,
-        (None, None) => {}
-    }
-    Ok(out)
 }

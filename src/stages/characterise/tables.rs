@@ -4,26 +4,15 @@
 
 use std::fmt::Write as _;
 
+use super::ChannelResult;
+use crate::display::{Quantity, to_display};
 use crate::imu_log::Sensor;
 use crate::io::artefact::{CsvTable, num, opt};
-use crate::report::units::{Quantity, to_display};
-use crate::stages::characterise::ChannelResult;
 use crate::stochastic::acf::GmFit;
 use crate::stochastic::allan::NoiseTerm;
 
-/// The display quantity of an Allan noise term.
-pub(crate) fn quantity(term: NoiseTerm) -> Quantity {
-    match term {
-        NoiseTerm::QN => Quantity::Quantisation,
-        NoiseTerm::WN => Quantity::WhiteNoise,
-        NoiseTerm::BI => Quantity::BiasInstability,
-        NoiseTerm::RW => Quantity::RandomWalk,
-        NoiseTerm::DR => Quantity::RateRamp,
-    }
-}
-
 /// Every artefact table of one unit: (file name, table).
-pub fn tables(results: &[ChannelResult]) -> Vec<(&'static str, CsvTable)> {
+pub(super) fn tables(results: &[ChannelResult]) -> Vec<(&'static str, CsvTable)> {
     let mut allan = CsvTable::new(&[
         "channel",
         "cluster_samples",
@@ -85,7 +74,7 @@ pub fn tables(results: &[ChannelResult]) -> Vec<(&'static str, CsvTable)> {
                 ]);
             }
             let mut term_row = |term: NoiseTerm, method: &str, v: f64, tau: Option<f64>| {
-                let (d, unit) = to_display(sensor, quantity(term), v);
+                let (d, unit) = to_display(sensor, Quantity::of_noise_term(term), v);
                 terms.push(vec![
                     ch.clone(),
                     term.code().to_owned(),
@@ -181,7 +170,7 @@ fn cell(v: Option<(f64, &str)>) -> String {
 }
 
 /// The text summary of one unit's characterisation.
-pub fn text(results: &[ChannelResult]) -> String {
+pub(super) fn text(results: &[ChannelResult]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -198,7 +187,7 @@ pub fn text(results: &[ChannelResult]) -> String {
     );
     for r in results {
         let sensor: Sensor = r.channel.sensor;
-        let disp = |term: NoiseTerm, v: f64| to_display(sensor, quantity(term), v);
+        let disp = |term: NoiseTerm, v: f64| to_display(sensor, Quantity::of_noise_term(term), v);
         let (wn, bi, rw) = match &r.allan {
             Some(a) => (
                 cell(a.reading.white_noise.map(|s| disp(NoiseTerm::WN, s.value))),

@@ -3,9 +3,9 @@
 
 use std::fmt::Write as _;
 
+use super::CalibrationResult;
 use crate::calibration::TriadFit;
 use crate::io::artefact::{CsvTable, num};
-use crate::stages::calibrate::CalibrationResult;
 
 /// One row per sensor axis: biases [SI, and mg or deg/h], scale factor [ppm] (NaN for the
 /// static-window gyro bias).
@@ -92,7 +92,7 @@ pub(crate) fn rows(r: &CalibrationResult) -> Vec<Row> {
 
 /// `calibration.csv`: sensor, axis, bias in SI and in mg / deg/h with standard errors, scale
 /// factor in ppm.
-pub fn table(r: &CalibrationResult) -> CsvTable {
+pub(super) fn table(r: &CalibrationResult) -> CsvTable {
     let mut t = CsvTable::new(&[
         "sensor",
         "axis",
@@ -128,7 +128,7 @@ pub fn table(r: &CalibrationResult) -> CsvTable {
 }
 
 /// The text table for the run summary.
-pub fn text(r: &CalibrationResult) -> String {
+pub(super) fn text(r: &CalibrationResult) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,

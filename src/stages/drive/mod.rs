@@ -1,0 +1,470 @@
+//! The drive stage `drive/<unit>`: a drive's data (the unit's recorded dynamic log with its
+//! GNSS and reference, or the simulated `[trajectory]`), its start (initial state, levelling,
+//! heading, rest gyro bias), the IMU increments from the start with that bias removed, and
+//! the absolute outage windows — computed once and shared by every filter variant of the
+//! drive (`navigate/<unit>/<filter>`), so changing a filter re-runs no simulation.
+
+mod simulate;
+mod start;
+
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::{Ctx, Planner, Role, Scope, StageError, StageId};
+use crate::config::pipeline::{DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan};
+use crate::engine::Outputs;
+use crate::imu_log::{ImuLog, Timebase};
+use crate::nav::earth::Geodetic;
+use crate::nav::ekf::Initialisation;
+use crate::nav::mechanization::{ImuIncrement, increments_from_log};
+use crate::nav::outage::{Alignment, OutageWindow, RefEpoch, Reference};
+use crate::position_log::PositionLog;
+pub use simulate::simulated_drive;
+pub use start::StartReport;
+
+/// The kind's name in stage ids.
+pub(super) const NAME: &str = "drive";
+
+/// Version of this stage's algorithm; bump when its outputs would change.
+pub(super) const VERSION: u32 = 1;
+
+/// Names of the stage's data.
+const INCREMENTS: &str = "increments";
+const GNSS: &str = "gnss";
+const REFERENCE: &str = "reference";
+
+/// Why a drive cannot be simulated, initialised or its windows placed.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct DriveError(pub String);
+
+/// The data of one drive.
+#[derive(Clone, Debug)]
+pub struct DriveData {
+    /// Body-frame rates (calibrated and rotated).
+    pub imu: ImuLog,
+    pub gnss: PositionLog,
+    /// The reference the solutions are compared with.
+    pub reference: Reference,
+    /// How the evaluation aligns solution and reference.
+    pub alignment: Alignment,
+}
+
+/// A drive ready for its filters: the start and the increments from it.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    pub init: Initialisation,
+    pub report: StartReport,
+    /// The IMU increments from the first filter epoch on, the rest-mean gyro bias removed
+    /// (for every variant alike) when the drive starts at rest.
+    pub increments: Vec<ImuIncrement>,
+}
+
+/// Start a drive: increments from the log, the start, the rest gyro bias removed; an outage
+/// starting before the filter does is an error.
+///
+/// # Errors
+/// [`DriveError`] when the log has no increments, the start cannot be found or a window
+/// starts too early.
+pub fn prepare(
+    data: &DriveData,
+    nav: &crate::config::pipeline::UnitNavSpec,
+    windows: &[OutageWindow],
+) -> Result<Prepared, DriveError> {
+    let mut increments =
+        increments_from_log(&data.imu).map_err(|e| DriveError(format!("IMU log: {e}")))?;
+    let s = start::start(&data.imu, &increments, &data.gnss, nav)?;
+    if let Some(b) = s.report.gyro_bias_rad_s {
+        let b = nalgebra::Vector3::from(b);
+        for inc in &mut increments[s.first..] {
+            inc.dtheta_rad -= b * inc.dt_s;
+        }
+    }
+    if let Some(w) = windows.iter().find(|w| w.start_s < s.report.time_s) {
+        return Err(DriveError(format!(
+            "the outage ({} s, {} s] starts before the filter does ({} s)",
+            w.start_s, w.end_s, s.report.time_s
+        )));
+    }
+    increments.drain(..s.first);
+    Ok(Prepared {
+        init: s.init,
+        report: s.report,
+        increments,
+    })
+}
+
+/// The stage's result: everything of the drive but its long series (which are its data).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Drive {
+    /// `recorded`, `simulated with the recorded noise of <unit>` or `simulated from models`.
+    pub source: String,
+    pub init: Initialisation,
+    pub start: StartReport,
+    /// Absolute outage windows [s].
+    pub windows: Vec<OutageWindow>,
+    pub alignment: Alignment,
+}
+
+/// A drive as the filters read it.
+pub(super) struct Loaded {
+    pub drive: Drive,
+    pub increments: Vec<ImuIncrement>,
+    pub gnss: PositionLog,
+    pub reference: Reference,
+}
+
+/// The drive of unit `unit`, from the cache.
+pub(super) fn load(ctx: &Ctx<'_>, unit: &str) -> Result<Loaded, StageError> {
+    let id = StageId::Drive {
+        drive: unit.to_owned(),
+    };
+    let increments: IncrementColumns = ctx.data(&id, INCREMENTS)?;
+    let reference: ReferenceColumns = ctx.data(&id, REFERENCE)?;
+    Ok(Loaded {
+        drive: ctx.result(&id)?,
+        increments: increments.into(),
+        gnss: ctx.data(&id, GNSS)?,
+        reference: reference.into(),
+    })
+}
+
+/// Plan `drive/<unit>` for every drive; a recorded drive reads its unit's dynamic, GNSS and
+/// reference ingests, a simulation with recorded noise the noise unit's static ingest.
+pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
+    let (Scope::Pipeline, Some(nav)) = (scope, &b.p.navigation) else {
+        return;
+    };
+    for d in &nav.drives {
+        let unit = b.p.units.iter().find(|u| u.id == d.unit);
+        let mut params = json!({
+            "drive": d.unit,
+            "nav": unit.map(|u| &u.nav),
+            "outages": nav.outages,
+            "convergence_s": nav.convergence_s,
+        });
+        let reads: Vec<StageId> = match &d.source {
+            DriveSource::Recorded => [Role::Dynamic, Role::Gnss, Role::Reference]
+                .into_iter()
+                .map(|role| super::ingest_id(&d.unit, role))
+                .collect(),
+            DriveSource::SimulatedRecordedNoise { noise_unit } => {
+                params["trajectory"] = json!(nav.simulated);
+                params["noise_from"] = json!(noise_unit);
+                vec![super::ingest_id(noise_unit, Role::Static)]
+            }
+            DriveSource::SimulatedModelNoise => {
+                params["trajectory"] = json!(nav.simulated);
+                params["noise_models"] = simulated_models(unit);
+                Vec::new()
+            }
+        };
+        b.push(
+            StageId::Drive {
+                drive: d.unit.clone(),
+            },
+            (NAME, VERSION),
+            &reads,
+            params,
+            Vec::new(),
+        );
+    }
+}
+
+/// What of a unit's simulated static log a drive or filter built from its models depends
+/// on: the rate and the channels' models and biases (not its seed or length), for keys.
+pub(super) fn simulated_models(
+    unit: Option<&crate::config::pipeline::UnitSpec>,
+) -> serde_json::Value {
+    match unit.and_then(|u| u.static_log.as_ref()) {
+        Some(ImuSource::Simulated(s)) => json!({ "rate_hz": s.rate_hz, "axes": s.axes }),
+        other => json!(other),
+    }
+}
+
+/// `drive/<unit>`: the drive's data, start, increments and outage windows.
+pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
+    let nav = ctx.p.navigation.as_ref().expect("planned with navigation");
+    let d = nav
+        .drives
+        .iter()
+        .find(|d| d.unit == unit)
+        .expect("a planned drive");
+    let fail = |e: DriveError| StageError::analysis(format_args!("drive `{unit}`"), e);
+    let (data, source) = drive_data(ctx, nav, d)?;
+    let windows = windows(&data, nav).map_err(fail)?;
+    let prepared = prepare(&data, &ctx.p.unit(unit).nav, &windows).map_err(fail)?;
+    let mut out = Outputs::new(&Drive {
+        source,
+        init: prepared.init,
+        start: prepared.report,
+        windows,
+        alignment: data.alignment,
+    });
+    out.data(
+        INCREMENTS,
+        &IncrementColumns::from(&prepared.increments[..]),
+    );
+    out.data(GNSS, &data.gnss);
+    out.data(REFERENCE, &ReferenceColumns::from(&data.reference));
+    Ok(out)
+}
+
+/// The data of drive `d` and how it was obtained: recorded (its ingested logs) or
+/// simulated (from a unit's recorded static noise or its static models).
+fn drive_data(
+    ctx: &Ctx<'_>,
+    nav: &NavigationSpec,
+    d: &DriveSpec,
+) -> Result<(DriveData, String), StageError> {
+    let spec = ctx.p.unit(&d.unit);
+    let missing = |what: &str| {
+        StageError::analysis(
+            format_args!("drive `{}`", d.unit),
+            format_args!("no {what} log"),
+        )
+    };
+    let fail = |e: DriveError| StageError::analysis(format_args!("drive `{}`", d.unit), e);
+    match &d.source {
+        DriveSource::Recorded => {
+            let gnss = super::ingest::positions(ctx, &d.unit, Role::Gnss)?
+                .ok_or_else(|| missing("GNSS"))?;
+            // A reference with attitude is a truth trajectory of the IMU; one without is an
+            // antenna track (the reference point is the lever arm); none: the GNSS itself.
+            let reference = match super::ingest::positions(ctx, &d.unit, Role::Reference)? {
+                Some(r) if r.fixes.iter().all(|f| f.attitude_rad.is_some()) => {
+                    Reference::from_fixes(&r, [0.0; 3])
+                }
+                Some(r) => Reference::from_fixes(&r, spec.nav.lever_arm_b_m),
+                None => Reference::from_fixes(&gnss, spec.nav.lever_arm_b_m),
+            };
+            if spec.dynamic.is_none() {
+                return Err(missing("dynamic IMU"));
+            }
+            let imu = super::ingest::imu_log(ctx, &d.unit, Role::Dynamic)?;
+            let data = DriveData {
+                imu,
+                gnss,
+                reference,
+                alignment: Alignment::SolutionToReference,
+            };
+            Ok((data, "recorded".to_owned()))
+        }
+        DriveSource::SimulatedRecordedNoise { noise_unit } => {
+            if ctx.p.unit(noise_unit).static_log.is_none() {
+                return Err(missing("static"));
+            }
+            let log = super::ingest::imu_log(ctx, noise_unit, Role::Static)?;
+            let cfg = nav.simulated.as_ref().expect("validated trajectory");
+            let (data, _) =
+                simulated_drive(cfg, spec.nav.lever_arm_b_m, Some(&log), None).map_err(fail)?;
+            Ok((
+                data,
+                format!("simulated with the recorded static noise of `{noise_unit}`"),
+            ))
+        }
+        DriveSource::SimulatedModelNoise => {
+            let Some(ImuSource::Simulated(models)) = &spec.static_log else {
+                return Err(missing("simulated static"));
+            };
+            let cfg = nav.simulated.as_ref().expect("validated trajectory");
+            let (data, _) =
+                simulated_drive(cfg, spec.nav.lever_arm_b_m, None, Some(models)).map_err(fail)?;
+            Ok((data, "simulated from the static models".to_owned()))
+        }
+    }
+}
+
+/// The absolute outage windows of a drive spanning the overlap of its IMU and GNSS logs;
+/// scheduled windows before the convergence time are dropped, explicit ones were checked.
+fn windows(data: &DriveData, nav: &NavigationSpec) -> Result<Vec<OutageWindow>, DriveError> {
+    let (Some(f0), Some(f1)) = (data.gnss.fixes.first(), data.gnss.fixes.last()) else {
+        return Err(DriveError("the GNSS log is empty".into()));
+    };
+    let (first_imu, last_imu) = match &data.imu.time {
+        Timebase::Uniform { t0_s, dt_s } => (
+            *t0_s,
+            t0_s + dt_s * (data.imu.len().saturating_sub(1)) as f64,
+        ),
+        Timebase::Stamped(t) => (t[0], t[t.len() - 1]),
+    };
+    let t0 = f0.time_s.max(first_imu);
+    let t1 = f1.time_s.min(last_imu);
+    let out = match &nav.outages {
+        OutagePlan::None => Vec::new(),
+        OutagePlan::Windows(w) => {
+            let abs: Vec<OutageWindow> = w
+                .iter()
+                .map(|w| OutageWindow {
+                    start_s: t0 + w.start_s,
+                    end_s: t0 + w.end_s,
+                })
+                .collect();
+            if let Some(w) = abs.iter().find(|w| w.end_s > t1) {
+                return Err(DriveError(format!(
+                    "the outage ({} s, {} s] after the start ends after the drive ({} s long)",
+                    w.start_s - t0,
+                    w.end_s - t0,
+                    t1 - t0
+                )));
+            }
+            abs
+        }
+        OutagePlan::Schedule(s) => s
+            .windows(t0, t1)
+            .map_err(|e| DriveError(e.to_string()))?
+            .into_iter()
+            .flat_map(|set| set.windows)
+            .filter(|w| w.start_s >= t0 + nav.convergence_s - 1e-9)
+            .collect(),
+    };
+    Ok(out)
+}
+
+/// Increments as columns of floats (see [`crate::float_bytes`]): 64 bytes per epoch.
+#[derive(Serialize, Deserialize)]
+struct IncrementColumns {
+    #[serde(with = "crate::float_bytes")]
+    time_s: Vec<f64>,
+    #[serde(with = "crate::float_bytes")]
+    dt_s: Vec<f64>,
+    /// Δθ x, y, z then Δv x, y, z, epoch by epoch.
+    #[serde(with = "crate::float_bytes")]
+    delta: Vec<f64>,
+}
+
+impl From<&[ImuIncrement]> for IncrementColumns {
+    fn from(v: &[ImuIncrement]) -> Self {
+        IncrementColumns {
+            time_s: v.iter().map(|i| i.time_s).collect(),
+            dt_s: v.iter().map(|i| i.dt_s).collect(),
+            delta: v
+                .iter()
+                .flat_map(|i| i.dtheta_rad.iter().chain(i.dvel_m_s.iter()).copied())
+                .collect(),
+        }
+    }
+}
+
+impl From<IncrementColumns> for Vec<ImuIncrement> {
+    fn from(c: IncrementColumns) -> Self {
+        c.time_s
+            .iter()
+            .zip(&c.dt_s)
+            .zip(c.delta.chunks_exact(6))
+            .map(|((&time_s, &dt_s), d)| ImuIncrement {
+                time_s,
+                dt_s,
+                dtheta_rad: nalgebra::Vector3::new(d[0], d[1], d[2]),
+                dvel_m_s: nalgebra::Vector3::new(d[3], d[4], d[5]),
+            })
+            .collect()
+    }
+}
+
+/// A reference as columns of floats: time, latitude, longitude, height and, for epochs with
+/// an attitude, its quaternion (i, j, k, w).
+#[derive(Serialize, Deserialize)]
+struct ReferenceColumns {
+    #[serde(with = "crate::float_bytes")]
+    time_s: Vec<f64>,
+    /// Latitude, longitude [rad], height [m], epoch by epoch.
+    #[serde(with = "crate::float_bytes")]
+    pos: Vec<f64>,
+    /// Which epochs have an attitude.
+    has_att: Vec<bool>,
+    /// The quaternions of those epochs.
+    #[serde(with = "crate::float_bytes")]
+    att: Vec<f64>,
+    point_b_m: [f64; 3],
+}
+
+impl From<&Reference> for ReferenceColumns {
+    fn from(r: &Reference) -> Self {
+        let e = &r.epochs;
+        ReferenceColumns {
+            time_s: e.iter().map(|x| x.time_s).collect(),
+            pos: e
+                .iter()
+                .flat_map(|x| [x.pos.lat_rad, x.pos.lon_rad, x.pos.height_m])
+                .collect(),
+            has_att: e.iter().map(|x| x.att.is_some()).collect(),
+            att: e
+                .iter()
+                .filter_map(|x| x.att)
+                .flat_map(|q| q.coords.iter().copied().collect::<Vec<_>>())
+                .collect(),
+            point_b_m: r.point_b_m,
+        }
+    }
+}
+
+impl From<ReferenceColumns> for Reference {
+    fn from(c: ReferenceColumns) -> Self {
+        let mut att = c.att.chunks_exact(4).map(|q| {
+            nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+                q[3], q[0], q[1], q[2],
+            ))
+        });
+        let epochs = c
+            .time_s
+            .iter()
+            .zip(c.pos.chunks_exact(3))
+            .zip(&c.has_att)
+            .map(|((&time_s, p), &has)| RefEpoch {
+                time_s,
+                pos: Geodetic {
+                    lat_rad: p[0],
+                    lon_rad: p[1],
+                    height_m: p[2],
+                },
+                att: if has { att.next() } else { None },
+            })
+            .collect();
+        Reference {
+            epochs,
+            point_b_m: c.point_b_m,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_round_trip_increments_and_references_exactly() {
+        let inc: Vec<ImuIncrement> = (0..5)
+            .map(|k| ImuIncrement {
+                time_s: 0.1 * k as f64,
+                dt_s: 0.01 + 1e-17 * k as f64,
+                dtheta_rad: nalgebra::Vector3::new(1e-5, -2e-7, k as f64 / 3.0),
+                dvel_m_s: nalgebra::Vector3::new(0.0, -0.0, -9.81 * 0.01),
+            })
+            .collect();
+        let mut bytes = Vec::new();
+        ciborium::into_writer(&IncrementColumns::from(&inc[..]), &mut bytes).unwrap();
+        let back: IncrementColumns = ciborium::from_reader(bytes.as_slice()).unwrap();
+        let back: Vec<ImuIncrement> = back.into();
+        assert_eq!(back, inc);
+        assert!(back[2].dvel_m_s.y.is_sign_negative());
+        let q = crate::nav::attitude::quat_from_euler(0.1, -0.2, 2.9);
+        let reference = Reference {
+            epochs: (0..4)
+                .map(|k| RefEpoch {
+                    time_s: k as f64,
+                    pos: Geodetic::new(0.7 + 1e-9 * k as f64, -1.8, 1600.0),
+                    att: (k % 2 == 0).then_some(q),
+                })
+                .collect(),
+            point_b_m: [0.0, -0.05, -0.65],
+        };
+        let mut bytes = Vec::new();
+        ciborium::into_writer(&ReferenceColumns::from(&reference), &mut bytes).unwrap();
+        let back: ReferenceColumns = ciborium::from_reader(bytes.as_slice()).unwrap();
+        let back: Reference = back.into();
+        assert_eq!(back, reference);
+        let bits = |q: &nalgebra::UnitQuaternion<f64>| q.coords.map(f64::to_bits);
+        assert_eq!(bits(&back.epochs[0].att.unwrap()), bits(&q));
+    }
+}

@@ -1,0 +1,208 @@
+//! The error-state layout of a filter variant, built from a unit's stochastic results: the
+//! ACF Gauss–Markov fits (the standard filter), the WIC-selected GMWM fits (the extended
+//! filter), explicit processes, or a simulated log's true models.
+
+use super::NavigateError;
+use crate::config::pipeline::{EXPLICIT_DT_S, FilterErrors, FilterSpec, NoCorrelationPolicy};
+use crate::nav::error_model::{CHANNELS, ErrorModel, LayoutOptions};
+use crate::sim::static_log::StaticSpec;
+use crate::stages::characterise::ChannelResult;
+use crate::stages::ingest::ChannelStats;
+use crate::stages::select::ModelSelection;
+use crate::stochastic::acf::GmFit;
+use crate::stochastic::process::Process;
+
+/// The results of one unit a variant's models come from.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelSource<'a> {
+    pub unit: &'a str,
+    pub characterisation: Option<&'a [ChannelResult]>,
+    pub selection: Option<&'a ModelSelection>,
+    /// The per-channel statistics of the (calibrated) static log.
+    pub static_stats: Option<&'a [ChannelStats]>,
+    /// The spec of a simulated static log (its true models).
+    pub simulated: Option<&'a StaticSpec>,
+}
+
+/// A variant's layout and how it was obtained.
+#[derive(Clone, Debug)]
+pub struct VariantModel {
+    pub name: String,
+    pub model: ErrorModel,
+    /// Where the models came from, e.g. `acf of imu2`.
+    pub origin: String,
+    /// Decisions the user should know of (fallbacks, tentative fits).
+    pub notes: Vec<String>,
+}
+
+/// Build the layout of `filter` from `src`.
+///
+/// # Errors
+/// A missing result (no ACF fit, no selection, a channel absent) or a layout the catalogue
+/// refuses.
+pub fn build_model(
+    filter: &FilterSpec,
+    src: &ModelSource<'_>,
+) -> Result<VariantModel, NavigateError> {
+    let fail = |message: String| NavigateError::Model {
+        variant: filter.name.clone(),
+        message,
+    };
+    let mut notes = Vec::new();
+    let mut turn_on: [Option<f64>; 6] = match filter.turn_on_bias_sd {
+        Some([g, a]) => std::array::from_fn(|c| Some(if c < 3 { g } else { a })),
+        None => [None; 6],
+    };
+    let (models, dt, kind): ([Vec<Process>; 6], f64, &str) = match &filter.errors {
+        FilterErrors::Explicit(m) => ((**m).clone(), EXPLICIT_DT_S, "explicit"),
+        FilterErrors::Simulated => {
+            let spec = src
+                .simulated
+                .ok_or_else(|| fail(format!("unit `{}` has no simulated static log", src.unit)))?;
+            let models = channel_models(|id| {
+                spec.axes
+                    .iter()
+                    .find(|a| a.id == id)
+                    .map(|a| a.model.clone())
+                    .ok_or_else(|| fail(format!("the simulation of `{}` has no {id}", src.unit)))
+            })?;
+            (models, 1.0 / spec.rate_hz, "simulated")
+        }
+        FilterErrors::Selected => {
+            let s = src
+                .selection
+                .ok_or_else(|| fail(format!("unit `{}` has no model selection", src.unit)))?;
+            let models = channel_models(|id| {
+                let fit = s
+                    .sensor_fit(id)
+                    .ok_or_else(|| fail(format!("no selected fit for {id} of `{}`", src.unit)))?;
+                // A component the GMWM drove to zero adds nothing the filter could estimate.
+                let (kept, zero): (Vec<Process>, Vec<Process>) =
+                    fit.processes.iter().partition(|p| !vanishes(p));
+                if !zero.is_empty() {
+                    notes.push(format!(
+                        "{id}: {} component(s) of the selected {} fitted to zero left out",
+                        zero.len(),
+                        fit.model
+                    ));
+                }
+                Ok(kept)
+            })?;
+            (models, s.dt_s, "selected")
+        }
+        FilterErrors::Acf(policy) => {
+            let results = src
+                .characterisation
+                .ok_or_else(|| fail(format!("unit `{}` has no characterisation", src.unit)))?;
+            let stats = src
+                .static_stats
+                .ok_or_else(|| fail(format!("unit `{}` has no static log", src.unit)))?;
+            let mut dt = f64::NAN;
+            let models = channel_models(|id| {
+                let r = results
+                    .iter()
+                    .find(|r| r.channel == id)
+                    .ok_or_else(|| fail(format!("`{}` has no {id} channel", src.unit)))?;
+                let acf = r
+                    .acf
+                    .as_ref()
+                    .ok_or_else(|| fail(format!("no ACF fit for {id} of `{}`", src.unit)))?;
+                dt = r.dt_s;
+                let c = crate::nav::error_model::channel_index(id);
+                let (model, note) = acf_model(&acf.fit, *policy, stats, id, &mut turn_on[c]);
+                notes.extend(note);
+                Ok(model)
+            })?;
+            (models, dt, "acf")
+        }
+    };
+    let options = LayoutOptions {
+        turn_on_bias_sd: turn_on,
+        gyro_scale: filter.scale_factor[0],
+        accel_scale: filter.scale_factor[1],
+    };
+    let model = ErrorModel::new(&models, dt, &options).map_err(|e| fail(e.to_string()))?;
+    let origin = match &filter.errors {
+        FilterErrors::Explicit(_) => "explicit models from the pipeline".to_owned(),
+        _ => format!("{kind} models of unit `{}`", src.unit),
+    };
+    Ok(VariantModel {
+        name: filter.name.clone(),
+        model,
+        origin,
+        notes,
+    })
+}
+
+/// Whether a fitted process is identically zero (its variance or slope estimated as 0).
+fn vanishes(p: &Process) -> bool {
+    match *p {
+        Process::WhiteNoise { sigma2 } | Process::Ar1 { sigma2, .. } => sigma2 == 0.0,
+        Process::Quantization { q2 } => q2 == 0.0,
+        Process::RandomWalk { gamma2 } => gamma2 == 0.0,
+        Process::Drift { omega } => omega == 0.0,
+    }
+}
+
+/// The six channel models in [`CHANNELS`] order.
+fn channel_models(
+    mut get: impl FnMut(crate::imu_log::ChannelId) -> Result<Vec<Process>, NavigateError>,
+) -> Result<[Vec<Process>; 6], NavigateError> {
+    let mut out: [Vec<Process>; 6] = Default::default();
+    for (slot, id) in out.iter_mut().zip(CHANNELS) {
+        *slot = get(id)?;
+    }
+    Ok(out)
+}
+
+/// The standard model of one channel from its ACF fit: white noise of the lag-0 variance
+/// the GM leaves (when positive) plus the GM. Without a usable fit (policy
+/// [`NoCorrelationPolicy`]): white noise of the sample variance and a random constant of the
+/// sample σ, combined in quadrature with a configured turn-on bias.
+fn acf_model(
+    fit: &GmFit,
+    policy: NoCorrelationPolicy,
+    stats: &[ChannelStats],
+    id: crate::imu_log::ChannelId,
+    turn_on: &mut Option<f64>,
+) -> (Vec<Process>, Option<String>) {
+    let (estimate, note) = match fit {
+        GmFit::Fitted(e) => (Some(e), None),
+        GmFit::NoCorrelation {
+            reason,
+            tentative: Some(e),
+        } if policy == NoCorrelationPolicy::Tentative => (
+            Some(&**e),
+            Some(format!(
+                "{id}: ACF found no significant correlation ({reason}); the tentative GM (τ {:.4} s) is used",
+                e.correlation_time_s
+            )),
+        ),
+        GmFit::NoCorrelation { reason, .. } => {
+            let name = id.to_string();
+            let sd = stats
+                .iter()
+                .find(|s| s.channel == name)
+                .map_or(f64::NAN, |s| s.std_si);
+            let var = sd * sd;
+            *turn_on = Some(turn_on.map_or(var, |t| t * t + var).sqrt());
+            return (
+                vec![Process::WhiteNoise { sigma2: var }],
+                Some(format!(
+                    "{id}: ACF found no correlation ({reason}); a random-constant bias of the sample σ {:.4e} {} and white noise of the sample variance are used",
+                    var.sqrt(),
+                    id.sensor.si_unit()
+                )),
+            );
+        }
+    };
+    let e = estimate.expect("set above");
+    let mut model = Vec::new();
+    if e.lag0_excess_variance > 0.0 {
+        model.push(Process::WhiteNoise {
+            sigma2: e.lag0_excess_variance,
+        });
+    }
+    model.push(e.process);
+    (model, note)
+}
