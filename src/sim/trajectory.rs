@@ -1216,7 +1216,9 @@ mod tests {
              vertical end {:.3e} m (max {:.3e}), attitude end {:.3e} rad (max {:.3e})",
             end[0], max[0], end[1], max[1], end[2], max[2]
         );
-        assert!(end[0] < 1.0 && max[0] < 1.0);
+        // Measured (2026-12-18): horizontal max 1.14 mm, vertical 0.44 mm, attitude 2e-10 rad.
+        assert!(end[0] < 3e-3 && max[0] < 3e-3, "{max:?}");
+        assert!(max[1] < 1.5e-3 && max[2] < 1e-9, "{max:?}");
         // Same through an ImuLog of rates (uniform timebase).
         let log = imu_log_from_increments(&incs, 0.005, true);
         assert!(
@@ -1228,7 +1230,7 @@ mod tests {
             "INS-only, rate log, 200 Hz: horizontal end {:.3e} m (max {:.3e}), vertical end {:.3e} m",
             end_r[0], max_r[0], end_r[1]
         );
-        assert!(end_r[0] < 1.0 && max_r[0] < 1.0);
+        assert!(end_r[0] < 3e-3 && max_r[0] < 3e-3, "{max_r:?}");
         let (_, diff) = errors(&from_rates, &nav);
         assert!(diff[0] < 1e-6, "rates vs increments: {diff:?}");
     }
@@ -1256,7 +1258,8 @@ mod tests {
              vertical end {:.3e} m, attitude end {:.3e} rad",
             end[0], max[0], end[1], end[2]
         );
-        assert!(end[0] < 1.0 && max[0] < 1.0);
+        // Measured: horizontal max 1.16 mm.
+        assert!(end[0] < 3e-3 && max[0] < 3e-3, "{max:?}");
     }
 
     #[test]
@@ -1270,7 +1273,8 @@ mod tests {
             "INS-only, ideal increments, 100 Hz: horizontal end {:.3e} m (max {:.3e}), vertical end {:.3e} m",
             end[0], max[0], end[1]
         );
-        assert!(end[0] < 1.0 && max[0] < 1.0);
+        // Measured: horizontal max 4.5 mm (four times the 200 Hz error: Δt²).
+        assert!(end[0] < 1e-2 && max[0] < 1e-2, "{max:?}");
     }
 
     #[test]

@@ -13,16 +13,6 @@
 //! A kind module provides `NAME`, `VERSION`, `plan(&mut Planner, Scope)` (adds its instances
 //! for one unit or for the whole pipeline) and `run(&Ctx, fields of its id…)`.
 
-pub(crate) mod calibrate;
-pub(crate) mod characterise;
-mod compare;
-mod drive;
-mod evaluate;
-pub(crate) mod ingest;
-mod joint;
-pub(crate) mod navigate;
-mod report;
-pub(crate) mod select;
 mod summary;
 
 use std::fmt;
@@ -115,11 +105,14 @@ impl StageError {
     }
 }
 
-/// Registers the kinds: `Variant { id fields } => module`, in execution order. Generates
-/// [`StageId`] (one variant per kind, written `kind/field/…` on the command line and in the
-/// lock file), [`Kind`] and the dispatch of planning and running to the kind modules.
+/// Registers the kinds: `Variant { id fields } => module`, in execution order. Declares the
+/// kind modules and generates [`StageId`] (one variant per kind, written `kind/field/…` on
+/// the command line and in the lock file), [`Kind`] and the dispatch of planning and running
+/// to the kind modules.
 macro_rules! catalogue {
     ($( $(#[$doc:meta])* $variant:ident { $($field:ident : $ty:ty),* } => $module:ident, )*) => {
+        $( pub(crate) mod $module; )*
+
         /// A stage instance: its kind and what it is about.
         #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
         pub enum StageId {
