@@ -14,6 +14,7 @@ pub mod keys;
 pub mod outputs;
 pub mod plan;
 pub mod progress;
+pub mod slurm;
 
 use std::path::{Path, PathBuf};
 
