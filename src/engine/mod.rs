@@ -15,6 +15,7 @@ pub(crate) mod keys;
 pub(crate) mod outputs;
 pub(crate) mod plan;
 mod progress;
+pub mod slurm;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
