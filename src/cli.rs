@@ -69,8 +69,17 @@ pub enum Command {
     ///
     /// Stage patterns (for --only, --force): an id (`select/imu1`), a kind (`navigate`), or
     /// a `*` wildcard (`navigate/*/extended`); `driftlab dag PIPELINE` lists the ids.
+    /// With `--executor slurm`, each stage to run becomes a Slurm job (`sbatch`, with
+    /// `afterok` dependencies on the jobs of the stages it reads) running this binary on that
+    /// one stage against the cache, which must be on a filesystem every node sees (as must
+    /// this binary, the data and the output folder). The command shows the jobs pending /
+    /// running / ended and waits; Ctrl-C cancels the jobs it submitted. With `--detach` it
+    /// returns after submitting and `driftlab status` shows where the jobs stand. Resources
+    /// per stage kind come from the kinds' defaults and `[executor.slurm]` in the pipeline.
+    ///
     /// Examples: `driftlab run pipelines/demo.toml`,
-    /// `driftlab run p.toml --only select/imu1 --dry-run`, `driftlab run p.toml --force report`
+    /// `driftlab run p.toml --only select/imu1 --dry-run`, `driftlab run p.toml --force report`,
+    /// `driftlab run p.toml --executor slurm --cache /shared/driftlab-cache`
     #[command(after_long_help = EXIT_CODES)]
     Run {
         #[command(flatten)]
@@ -94,6 +103,22 @@ pub enum Command {
         /// After a failed stage, go on with every stage that does not read it.
         #[arg(short, long)]
         keep_going: bool,
+        /// Where the stages run: `local` (threads of this process) or `slurm` (one job per
+        /// stage on the Slurm cluster this machine submits to).
+        #[arg(long, value_enum, default_value = "local")]
+        executor: ExecutorArg,
+        /// The Slurm partition of the jobs (wins over `[executor.slurm] partition`).
+        #[arg(long, value_name = "P")]
+        slurm_partition: Option<String>,
+        /// Further `sbatch` options for every job, one string (e.g. "--account=lab --qos=low").
+        #[arg(long, value_name = "ARGS", allow_hyphen_values = true)]
+        slurm_args: Option<String>,
+        /// With `--executor slurm`: return once the jobs are submitted.
+        #[arg(long)]
+        detach: bool,
+        /// Internal: this process is the job of one stage of a cluster run.
+        #[arg(long, hide = true)]
+        as_job: bool,
     },
     /// Say which stages are fresh, stale or missing, with one reason each; run nothing.
     ///
@@ -163,6 +188,13 @@ pub enum Command {
 }
 
 /// The pipeline a run or a report is about, where its outputs go, and what changes it.
+/// `--executor`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExecutorArg {
+    Local,
+    Slurm,
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Target {
     /// The pipeline file (TOML); the embedded demo when omitted.

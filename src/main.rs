@@ -5,10 +5,12 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use driftlab::cache::PipelineLock;
-use driftlab::cli::{CacheArgs, Cli, Command, SourceArgs, Target};
+use driftlab::cli::{CacheArgs, Cli, Command, ExecutorArg, SourceArgs, Target};
 use driftlab::config::pipeline::{ReportFormat, ReportSpec};
 use driftlab::config::{self, ConfigError, Pipeline};
-use driftlab::engine::{self, Catalogue, EngineError, Failure, Locations, RunOptions, State};
+use driftlab::engine::{
+    self, Catalogue, ClusterOptions, EngineError, Executor, Failure, Locations, RunOptions, State,
+};
 use driftlab::stages::{StageError, Stages};
 
 fn main() -> ExitCode {
@@ -42,10 +44,31 @@ fn main() -> ExitCode {
             dry_run,
             jobs,
             keep_going,
+            executor,
+            slurm_partition,
+            slurm_args,
+            detach,
+            as_job,
         } => {
             let (p, at) = match located(&target) {
                 Ok(x) => x,
                 Err(code) => return code,
+            };
+            if detach && executor == ExecutorArg::Local {
+                eprintln!("error: --detach needs a cluster executor (--executor slurm)");
+                return ExitCode::from(2);
+            }
+            let executor = match executor {
+                ExecutorArg::Local => Executor::Local,
+                ExecutorArg::Slurm => Executor::Slurm(ClusterOptions {
+                    partition: slurm_partition,
+                    extra_args: slurm_args
+                        .iter()
+                        .flat_map(|a| a.split_whitespace().map(str::to_owned))
+                        .collect(),
+                    detach,
+                    poll_s: 0.0,
+                }),
             };
             let opts = RunOptions {
                 only,
@@ -55,6 +78,8 @@ fn main() -> ExitCode {
                 jobs,
                 keep_going,
                 cached_inputs_only: false,
+                executor,
+                as_job,
             };
             run(&p, &at, &opts)
         }
@@ -229,6 +254,11 @@ fn run(p: &Pipeline, at: &Locations, opts: &RunOptions) -> ExitCode {
 /// The exit code of a failed stage (see `cli::EXIT_CODES`).
 fn run_code(e: &Failure<StageError>) -> u8 {
     match e {
+        // A stage job's own exit code is the stage's (3, 4 or 5); a crash or a kill is 5.
+        Failure::Job { exit, .. } => exit
+            .and_then(|c| u8::try_from(c).ok())
+            .filter(|c| (3..=5).contains(c))
+            .unwrap_or(5),
         Failure::Stage(StageError::Input(_)) => 3,
         Failure::Stage(StageError::Analysis(_)) => 5,
         Failure::Stage(StageError::Report(_) | StageError::Result(_))
@@ -239,7 +269,7 @@ fn run_code(e: &Failure<StageError>) -> u8 {
 
 fn engine_failure(e: EngineError) -> ExitCode {
     let code = match &e {
-        EngineError::Cache(_) | EngineError::Output(_) => 4,
+        EngineError::Cache(_) | EngineError::Output(_) | EngineError::Cluster(_) => 4,
         EngineError::UnknownStage { .. } => 2,
         EngineError::NotCached { .. } => 6,
     };

@@ -196,21 +196,7 @@ fn a_changed_filter_parameter_reruns_that_filter_and_the_report_only() {
 
 /// Tiny static CSV logs: time and six channels of seeded white noise.
 fn write_log(path: &Path, seed: u64) {
-    let mut x = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let mut next = || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut t = String::from("t,gx,gy,gz,ax,ay,az\n");
-    for i in 0..4096 {
-        let v: Vec<String> = (0..6).map(|_| format!("{:.6}", next())).collect();
-        t.push_str(&format!("{:.2},{}\n", i as f64 * 0.01, v.join(",")));
-    }
-    std::fs::write(path, t).unwrap();
+    crate::support::write_noise_log(path, seed, 4096);
 }
 
 const FILE_UNITS: &str = r#"

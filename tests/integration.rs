@@ -3,6 +3,7 @@
 mod calibrate;
 mod characterise;
 mod cli;
+mod cluster;
 mod data;
 mod engine;
 mod errors;

@@ -8,6 +8,26 @@ pub fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// A static CSV log of `rows` samples at 100 Hz: time and six channels of seeded uniform
+/// noise in [−0.5, 0.5) (columns `t, gx, gy, gz, ax, ay, az`).
+pub fn write_noise_log(path: &Path, seed: u64, rows: usize) {
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut next = || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut t = String::from("t,gx,gy,gz,ax,ay,az\n");
+    for i in 0..rows {
+        let v: Vec<String> = (0..6).map(|_| format!("{:.6}", next())).collect();
+        t.push_str(&format!("{:.2},{}\n", i as f64 * 0.01, v.join(",")));
+    }
+    std::fs::write(path, t).unwrap();
+}
+
 /// Whether `variable` is set to something other than empty or `0`.
 fn flag(variable: &str) -> bool {
     std::env::var_os(variable).is_some_and(|v| !v.is_empty() && v != "0")

@@ -14,13 +14,19 @@ use std::time::{Duration, Instant};
 
 use super::CacheError;
 
-/// Exclusive (a run, gc) or shared (status, explain, report: reading only).
+/// Exclusive (a run, gc), shared (status, explain, report: reading only) or delegated (a
+/// stage job of a cluster run, writing on behalf of its coordinator).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LockMode {
     /// One holder at a time; needed by everything that writes or removes.
     Exclusive,
     /// Any number of readers together, none while an exclusive holder runs.
     Shared,
+    /// No lock taken: the process writes on behalf of one that holds the exclusive lock for
+    /// it (the coordinator of a cluster run, whose stage jobs run on other nodes). Writes
+    /// are atomic and content-addressed, so the jobs of one coordinator cannot corrupt each
+    /// other; the coordinator's lock keeps `gc` and other runs out meanwhile.
+    Delegated,
 }
 
 /// How to take the cache lock.
@@ -95,8 +101,14 @@ impl CacheLock {
             .truncate(false)
             .open(path)
             .map_err(lock_err)?;
+        if opts.mode == LockMode::Delegated {
+            return Ok(CacheLock {
+                file,
+                mode: opts.mode,
+            });
+        }
         let try_take = || match opts.mode {
-            LockMode::Exclusive => file.try_lock(),
+            LockMode::Exclusive | LockMode::Delegated => file.try_lock(),
             LockMode::Shared => file.try_lock_shared(),
         };
         let start = Instant::now();
@@ -128,7 +140,7 @@ impl CacheLock {
             match opts.timeout {
                 None => {
                     match opts.mode {
-                        LockMode::Exclusive => file.lock(),
+                        LockMode::Exclusive | LockMode::Delegated => file.lock(),
                         LockMode::Shared => file.lock_shared(),
                     }
                     .map_err(lock_err)?;

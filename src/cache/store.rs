@@ -207,7 +207,7 @@ impl Store {
     /// Store `bytes` as an object (no-op if an intact copy exists; a corrupt one is
     /// replaced). Exclusive lock only.
     pub fn write_object(&self, bytes: &[u8]) -> Result<OutputRef, CacheError> {
-        self.require_exclusive("write_object")?;
+        self.require_writable("write_object", true)?;
         let hash = hash_bytes(bytes);
         let size = bytes.len() as u64;
         let path = self.object_path(&hash)?;
@@ -291,7 +291,7 @@ impl Store {
         outputs: &BTreeMap<String, Vec<u8>>,
         wall_s: f64,
     ) -> Result<RunRecord, CacheError> {
-        self.require_exclusive("put")?;
+        self.require_writable("put", true)?;
         let mut refs = BTreeMap::new();
         for (name, bytes) in outputs {
             refs.insert(name.clone(), self.write_object(bytes)?);
@@ -331,7 +331,7 @@ impl Store {
     /// `keep` (or does not parse), leftover temporary files (`.NAME.tmp-XXXXXX` of a killed
     /// run) and the contents of `tmp/`. Exclusive lock only: no run can be writing.
     pub fn gc(&self, keep: &BTreeSet<String>) -> Result<GcReport, CacheError> {
-        self.require_exclusive("gc")?;
+        self.require_writable("gc", false)?;
         let mut report = GcReport::default();
         let objects = self.root.join("objects");
         for (fan, fan_path) in list(&objects)? {
@@ -386,10 +386,17 @@ impl Store {
         Ok(report)
     }
 
-    fn require_exclusive(&self, operation: &'static str) -> Result<(), CacheError> {
+    /// Writing needs the exclusive lock or a delegation of it; removing (`gc`) the lock
+    /// itself (`delegated_ok` false).
+    fn require_writable(
+        &self,
+        operation: &'static str,
+        delegated_ok: bool,
+    ) -> Result<(), CacheError> {
         match self.mode() {
             LockMode::Exclusive => Ok(()),
-            LockMode::Shared => Err(CacheError::ReadOnly {
+            LockMode::Delegated if delegated_ok => Ok(()),
+            LockMode::Shared | LockMode::Delegated => Err(CacheError::ReadOnly {
                 path: self.root.clone(),
                 operation,
             }),

@@ -5,6 +5,7 @@
 mod analysis;
 mod calibration;
 mod defaults;
+mod executor;
 pub(crate) use defaults::wildcard_match;
 pub mod error;
 mod models;

@@ -56,6 +56,48 @@ pub struct Pipeline {
     pub navigation: Option<NavigationSpec>,
     /// `None`: no report.
     pub report: Option<ReportSpec>,
+    /// `[executor.slurm]` (defaults when absent).
+    pub slurm: SlurmSpec,
+}
+
+/// What one stage job of a cluster run may use: cores, memory and wall time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct Resources {
+    pub cpus: u32,
+    /// Memory [MiB].
+    pub memory_mib: u64,
+    /// Wall-time limit [min].
+    pub time_min: u64,
+}
+
+/// `[executor.slurm]`: how `--executor slurm` submits the stage jobs.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct SlurmSpec {
+    pub partition: Option<String>,
+    /// Further `sbatch` options for every job.
+    pub args: Vec<String>,
+    /// Per stage kind name: what to ask for instead of the kind's default; fields not given
+    /// keep the default.
+    pub resources: std::collections::BTreeMap<String, ResourceOverride>,
+}
+
+/// Some of the resources of a kind's jobs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct ResourceOverride {
+    pub cpus: Option<u32>,
+    pub memory_mib: Option<u64>,
+    pub time_min: Option<u64>,
+}
+
+impl ResourceOverride {
+    /// `default` with the fields this gives replaced.
+    pub fn apply(&self, default: Resources) -> Resources {
+        Resources {
+            cpus: self.cpus.unwrap_or(default.cpus),
+            memory_mib: self.memory_mib.unwrap_or(default.memory_mib),
+            time_min: self.time_min.unwrap_or(default.time_min),
+        }
+    }
 }
 
 impl Pipeline {

@@ -26,6 +26,38 @@ pub(crate) struct RawPipeline {
     pub filter: BTreeMap<String, Spanned<RawFilter>>,
     pub outages: Option<Spanned<RawOutages>>,
     pub report: Option<Spanned<RawReport>>,
+    /// `[executor.slurm]`: how `--executor slurm` submits the stage jobs.
+    pub executor: Option<Spanned<RawExecutor>>,
+}
+
+/// `[executor]`: settings of the executors other than the local one.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawExecutor {
+    pub slurm: Option<Spanned<RawSlurm>>,
+}
+
+/// `[executor.slurm]`: partition, extra `sbatch` options and per-kind resources.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSlurm {
+    pub partition: Option<String>,
+    /// Further `sbatch` options for every job, e.g. `["--account=lab"]`.
+    pub args: Option<Vec<String>>,
+    /// `resources.<kind> = { cpus = 2, memory = "4 GiB", time = "30 min" }`.
+    #[serde(default)]
+    pub resources: BTreeMap<String, Spanned<RawResources>>,
+}
+
+/// One kind's job resources.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawResources {
+    pub cpus: Option<Spanned<u32>>,
+    /// `"4 GiB"`, `"512 MiB"`.
+    pub memory: Option<Spanned<String>>,
+    /// `"30 min"`, `"2 h"`.
+    pub time: Option<Spanned<String>>,
 }
 
 /// `[defaults]`: partial source tables merged key by key into every unit's.

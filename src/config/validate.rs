@@ -221,6 +221,11 @@ impl Validator {
             },
         );
         let report = raw.report.and_then(|r| report_spec(self, r));
+        let slurm = raw
+            .executor
+            .and_then(|e| e.into_inner().slurm)
+            .map(|s| crate::config::executor::slurm_spec(self, s))
+            .unwrap_or_default();
         Some(Pipeline {
             source_name: String::new(),
             source_blake3: String::new(),
@@ -235,6 +240,7 @@ impl Validator {
             models,
             navigation,
             report,
+            slurm,
         })
     }
 

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::cluster::{self, ClusterOptions, ClusterRun};
 use super::outputs::{Ctx, OutputError, Results, object_files, record_files};
 use super::plan::Plan;
 use super::progress::{Outcome, Progress, summary as progress_summary};
@@ -34,6 +35,22 @@ pub struct RunOptions {
     /// Refuse to execute any stage but those matched by `only` (`driftlab report`): they
     /// must all be cached and fresh.
     pub cached_inputs_only: bool,
+    /// Where the stages run.
+    pub executor: Executor,
+    /// This process is the job of one stage of a cluster run (`--as-job`): it writes under
+    /// its coordinator's lock ([`crate::cache::LockMode::Delegated`]), computes only the
+    /// stages of `only` (the rest must be cached) and leaves the lock file to the coordinator.
+    pub as_job: bool,
+}
+
+/// Where a run's stages execute.
+#[derive(Clone, Debug, Default)]
+pub enum Executor {
+    /// Threads of this process (`--jobs`).
+    #[default]
+    Local,
+    /// Jobs of the Slurm cluster this machine submits to.
+    Slurm(ClusterOptions),
 }
 
 /// What a run of the stages of catalogue `C` did.
@@ -60,6 +77,24 @@ pub enum Failure<E: std::error::Error + 'static> {
     /// Its files could not be written to the output folder.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Its cluster job failed (or ended without a result in the cache).
+    #[error("job {job}: {state}{}", stderr_tail(stderr))]
+    Job {
+        job: String,
+        state: String,
+        /// The command's exit code, when the scheduler knows it.
+        exit: Option<i32>,
+        /// The last lines of the job's standard error.
+        stderr: Vec<String>,
+    },
+}
+
+/// `lines` as an indented block after a colon, or nothing.
+fn stderr_tail(lines: &[String]) -> String {
+    if lines.is_empty() {
+        return String::new();
+    }
+    format!("; the end of its stderr:\n    {}", lines.join("\n    "))
 }
 
 /// Resolve stage patterns to indices; an unknown pattern is an error naming the stages.
@@ -98,6 +133,8 @@ pub fn run<C: Catalogue>(
     let forced = resolve(&plan, &opts.force)?;
     let mode = if opts.dry_run {
         LockMode::Shared
+    } else if opts.as_job {
+        LockMode::Delegated
     } else {
         LockMode::Exclusive
     };
@@ -143,7 +180,7 @@ pub fn run<C: Catalogue>(
             ids[i]
         ));
     }
-    if opts.cached_inputs_only {
+    if opts.cached_inputs_only || opts.as_job {
         let stale: Vec<String> = (0..plan.stages.len())
             .filter(|&i| to_run[i] && !targets.contains(&i))
             .map(|i| {
@@ -181,10 +218,6 @@ pub fn run<C: Catalogue>(
             ),
         });
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.unwrap_or(0))
-        .build()
-        .expect("a thread pool");
     let ctx = Ctx::new(p, &plan, &results, &hasher);
     let progress = Progress::new(count);
     let mut outcomes: Vec<Option<Outcome>> = vec![None; plan.stages.len()];
@@ -193,75 +226,54 @@ pub fn run<C: Catalogue>(
             outcomes[i] = Some(Outcome::Cached);
         }
     }
-    let mut errors = Vec::new();
-    let depths = plan.depths();
-    let deepest = depths.iter().copied().max().unwrap_or(0);
-    let mut stopped = false;
-    for depth in 0..=deepest {
-        let mut batch = Vec::new();
-        for i in (0..plan.stages.len()).filter(|&i| depths[i] == depth && to_run[i]) {
-            let upstream_failed = plan.stages[i]
-                .deps
-                .iter()
-                .any(|&d| matches!(outcomes[d], Some(Outcome::Failed(_) | Outcome::Skipped(_))));
-            if stopped || upstream_failed {
-                let why = if upstream_failed {
-                    "a stage it reads failed"
-                } else {
-                    "the run stopped at the first failure"
-                };
-                outcomes[i] = Some(Outcome::Skipped(why.to_owned()));
-            } else {
-                batch.push(i);
+    let mut detached = false;
+    let errors = match &opts.executor {
+        Executor::Local => {
+            let local = Local {
+                ctx: &ctx,
+                results: &results,
+                keys: &keys,
+                ids: &ids,
+                store: &store,
+                progress: &progress,
+            };
+            local.execute::<C>(&to_run, &mut outcomes, opts)
+        }
+        Executor::Slurm(cluster_opts) => {
+            let run = ClusterRun {
+                p,
+                at,
+                plan: &plan,
+                ids: &ids,
+                keys: &keys,
+                store: &store,
+                to_run: &to_run,
+                progress: &progress,
+            };
+            let done = run_on_slurm::<C>(&run, cluster_opts)?;
+            detached = done.detached;
+            for (i, record) in done.records {
+                results.cached(i, record);
             }
-        }
-        let done: Vec<(usize, Result<f64, Failure<C::Error>>)> = pool.install(|| {
-            batch
-                .par_iter()
-                .map(|&i| {
-                    let running = progress.start(&ids[i]);
-                    let t = Instant::now();
-                    let r = C::run(&ctx, &plan.stages[i].id)
-                        .map_err(Failure::Stage)
-                        .and_then(|out| {
-                            let wall = t.elapsed().as_secs_f64();
-                            let objects = out.into_objects();
-                            let record = store.put(&keys[i], &objects, wall)?;
-                            for (rel, bytes) in object_files(&objects) {
-                                write_output(&p.output, rel, bytes)?;
-                            }
-                            results.ran(i, record, objects);
-                            Ok(wall)
-                        });
-                    let outcome = match &r {
-                        Ok(wall) => Outcome::Ran(*wall),
-                        Err(e) => Outcome::Failed(e.to_string()),
-                    };
-                    progress.finish(running, &ids[i], &outcome);
-                    (i, r)
-                })
-                .collect()
-        });
-        for (i, r) in done {
-            match r {
-                Ok(wall) => outcomes[i] = Some(Outcome::Ran(wall)),
-                Err(e) => {
-                    outcomes[i] = Some(Outcome::Failed(e.to_string()));
-                    errors.push((ids[i].clone(), e));
-                }
+            for (i, o) in done.outcomes {
+                outcomes[i] = Some(o);
             }
+            done.errors
         }
-        if !errors.is_empty() && !opts.keep_going {
-            stopped = true;
+    };
+    let mut errors = errors;
+    // Cached stages (and those a cluster job ran): their files into the output folder (only
+    // those that differ).
+    for (i, o) in outcomes.iter().enumerate() {
+        let from_cache = *o == Some(Outcome::Cached)
+            || (matches!(o, Some(Outcome::Ran(_))) && !matches!(opts.executor, Executor::Local));
+        if from_cache {
+            let record = results.record(i).expect("a cached stage has its record");
+            restore(&store, &hasher, &p.output, &record)?;
         }
-    }
-    // Cached stages: their files into the output folder (only those that differ).
-    for i in (0..plan.stages.len()).filter(|&i| outcomes[i] == Some(Outcome::Cached)) {
-        let record = results.record(i).expect("a cached stage has its record");
-        restore(&store, &hasher, &p.output, &record)?;
     }
     let mut summary = None;
-    if opts.only.is_empty() && errors.is_empty() {
+    if opts.only.is_empty() && errors.is_empty() && !detached {
         match C::summary(&ctx) {
             Ok((s, files)) => {
                 for (rel, bytes) in files {
@@ -272,7 +284,9 @@ pub fn run<C: Catalogue>(
             Err(e) => errors.push(("summary".to_owned(), Failure::Stage(e))),
         }
     }
-    write_lock(p, at, &ids, &keys, &results, old_lock)?;
+    if !opts.as_job {
+        write_lock(p, at, &ids, &keys, &results, old_lock)?;
+    }
     hasher.save()?;
     let stages: Vec<(String, Outcome)> = (0..plan.stages.len())
         .filter_map(|i| Some((ids[i].clone(), outcomes[i].clone()?)))
@@ -284,6 +298,114 @@ pub fn run<C: Catalogue>(
         summary,
         report,
     })
+}
+
+/// The local executor: the stages to run, depth by depth, those of one depth in parallel on
+/// a pool of `--jobs` threads.
+struct Local<'a, 'r, I> {
+    ctx: &'a Ctx<'r, I>,
+    results: &'a Results<'r>,
+    keys: &'a [StageKey],
+    ids: &'a [String],
+    store: &'a Store,
+    progress: &'a Progress,
+}
+
+impl<I: Id> Local<'_, '_, I> {
+    /// Run the stages of `to_run`, filling `outcomes`; the failures in the order they
+    /// happened. After a failure, only stages not reading a failed one go on, and only with
+    /// `keep_going`.
+    fn execute<C: Catalogue<Id = I>>(
+        &self,
+        to_run: &[bool],
+        outcomes: &mut [Option<Outcome>],
+        opts: &RunOptions,
+    ) -> Vec<(String, Failure<C::Error>)> {
+        let (ctx, results, keys, ids, store, progress) = (
+            self.ctx,
+            self.results,
+            self.keys,
+            self.ids,
+            self.store,
+            self.progress,
+        );
+        let plan = ctx.plan();
+        let p = ctx.p;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.jobs.unwrap_or(0))
+            .build()
+            .expect("a thread pool");
+        let mut errors = Vec::new();
+        let depths = plan.depths();
+        let deepest = depths.iter().copied().max().unwrap_or(0);
+        let mut stopped = false;
+        for depth in 0..=deepest {
+            let mut batch = Vec::new();
+            for i in (0..plan.stages.len()).filter(|&i| depths[i] == depth && to_run[i]) {
+                let upstream_failed = plan.stages[i].deps.iter().any(|&d| {
+                    matches!(outcomes[d], Some(Outcome::Failed(_) | Outcome::Skipped(_)))
+                });
+                if stopped || upstream_failed {
+                    let why = if upstream_failed {
+                        "a stage it reads failed"
+                    } else {
+                        "the run stopped at the first failure"
+                    };
+                    outcomes[i] = Some(Outcome::Skipped(why.to_owned()));
+                } else {
+                    batch.push(i);
+                }
+            }
+            let done: Vec<(usize, Result<f64, Failure<C::Error>>)> = pool.install(|| {
+                batch
+                    .par_iter()
+                    .map(|&i| {
+                        let running = progress.start(&ids[i]);
+                        let t = Instant::now();
+                        let r = C::run(&ctx, &plan.stages[i].id)
+                            .map_err(Failure::Stage)
+                            .and_then(|out| {
+                                let wall = t.elapsed().as_secs_f64();
+                                let objects = out.into_objects();
+                                let record = store.put(&keys[i], &objects, wall)?;
+                                for (rel, bytes) in object_files(&objects) {
+                                    write_output(&p.output, rel, bytes)?;
+                                }
+                                results.ran(i, record, objects);
+                                Ok(wall)
+                            });
+                        let outcome = match &r {
+                            Ok(wall) => Outcome::Ran(*wall),
+                            Err(e) => Outcome::Failed(e.to_string()),
+                        };
+                        progress.finish(running, &ids[i], &outcome);
+                        (i, r)
+                    })
+                    .collect()
+            });
+            for (i, r) in done {
+                match r {
+                    Ok(wall) => outcomes[i] = Some(Outcome::Ran(wall)),
+                    Err(e) => {
+                        outcomes[i] = Some(Outcome::Failed(e.to_string()));
+                        errors.push((ids[i].clone(), e));
+                    }
+                }
+            }
+            if !errors.is_empty() && !opts.keep_going {
+                stopped = true;
+            }
+        }
+        errors
+    }
+}
+
+/// Run the stages on the Slurm cluster this machine submits to.
+fn run_on_slurm<C: Catalogue>(
+    run: &ClusterRun<'_, C::Id>,
+    opts: &ClusterOptions,
+) -> Result<cluster::JobOutcomes<C::Error>, EngineError> {
+    cluster::execute::<C>(run, &super::slurm::Slurm::new(), opts)
 }
 
 /// Write `bytes` to `<output>/<rel>` atomically.

@@ -61,6 +61,7 @@ fn inspect<C: Catalogue>(p: &Pipeline, at: &Locations) -> Result<Inspection<C::I
 /// The cache, the lock file or an input file cannot be read.
 pub fn status<C: Catalogue>(p: &Pipeline, at: &Locations) -> Result<Vec<StageStatus>, EngineError> {
     let x = inspect::<C>(p, at)?;
+    let jobs = super::cluster::job_states(at, &x.ids, &x.keys, &super::slurm::Slurm::new());
     let mut out = Vec::with_capacity(x.plan.stages.len());
     for (id, key) in x.ids.iter().zip(&x.keys) {
         let fresh = x.store.get(key.hex())?.is_some();
@@ -80,6 +81,10 @@ pub fn status<C: Catalogue>(p: &Pipeline, at: &Locations) -> Result<Vec<StageSta
             String::new()
         } else {
             lock_reason(x.lock.as_ref(), id, key)
+        };
+        let reason = match jobs.get(id) {
+            Some((job, state)) if !fresh => format!("job {job} {state}; {reason}"),
+            _ => reason,
         };
         out.push(StageStatus {
             id: id.clone(),

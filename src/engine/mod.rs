@@ -9,6 +9,7 @@
 //! recording every stage's key, parameters, input hashes and outputs, `status` saying what
 //! is stale and why, `run --dry-run` like `snakemake -n`.
 
+pub(crate) mod cluster;
 pub(crate) mod execute;
 pub(crate) mod inspect;
 pub(crate) mod keys;
@@ -23,7 +24,8 @@ use std::str::FromStr;
 
 use crate::cache::{CacheError, LockMode, LockOptions, PipelineLock, StageKey, Store};
 use crate::config::Pipeline;
-pub use execute::{Failure, RunOptions, RunOutcome, run};
+pub use cluster::{ClusterOptions, Resources};
+pub use execute::{Executor, Failure, RunOptions, RunOutcome, run};
 pub use inspect::{StageStatus, State, dag, explain, gc, status, status_text};
 pub use outputs::{Ctx, OutputError, Outputs, ResultError};
 pub use plan::{Plan, Planner, Stage};
@@ -46,6 +48,10 @@ pub trait Catalogue {
 
     /// Every stage instance of `p`, dependencies first.
     fn plan(p: &Pipeline) -> Plan<Self::Id>;
+
+    /// What a job of stage `id` asks a cluster for (cores, memory, time), unless the
+    /// pipeline says otherwise.
+    fn resources(id: &Self::Id) -> Resources;
 
     /// Run stage `id`, reading the results of the stages it depends on through `ctx`.
     ///
@@ -119,6 +125,9 @@ pub enum EngineError {
     /// A cached stage's files could not be put into the output folder.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The cluster executor could not submit, follow or cancel its jobs.
+    #[error("cluster: {0}")]
+    Cluster(String),
 }
 
 /// Open the cache folder for `mode` (exclusive for a run, shared for inspection), saying
@@ -127,6 +136,10 @@ fn open_store(dir: &Path, mode: LockMode) -> Result<Store, CacheError> {
     let opts = match mode {
         LockMode::Exclusive => LockOptions::exclusive(),
         LockMode::Shared => LockOptions::shared(),
+        LockMode::Delegated => LockOptions {
+            mode,
+            ..LockOptions::exclusive()
+        },
     };
     Store::open(dir, &opts, |msg| eprintln!("{msg}"))
 }

@@ -256,6 +256,11 @@ impl<'a, I: Id> Ctx<'a, I> {
         })
     }
 
+    /// The plan being run.
+    pub(crate) fn plan(&self) -> &'a Plan<I> {
+        self.plan
+    }
+
     /// Whether stage `id` is in the plan.
     pub fn planned(&self, id: &I) -> bool {
         self.plan.index(id).is_some()

@@ -20,6 +20,8 @@ pub enum Outcome {
     Failed(String),
     /// Not executed because a stage it reads failed, or the run stopped.
     Skipped(String),
+    /// Submitted as a cluster job (its id) by a detached run.
+    Submitted(String),
 }
 
 /// The progress display of one run.
@@ -87,6 +89,7 @@ impl Progress {
             Outcome::Failed(_) => "FAILED".to_owned(),
             Outcome::Cached => "cached".to_owned(),
             Outcome::Skipped(why) => format!("skipped ({why})"),
+            Outcome::Submitted(job) => format!("submitted as job {job}"),
         };
         self.println(&format!("[{n:>3}/{}] {id}: {what}", self.total));
     }
@@ -102,6 +105,12 @@ pub fn summary(outcomes: &[(String, Outcome)], wall_s: f64) -> String {
         count(|o| matches!(o, Outcome::Failed(_))),
         count(|o| matches!(o, Outcome::Skipped(_))),
     );
+    let submitted = count(|o| matches!(o, Outcome::Submitted(_)));
+    if submitted > 0 {
+        t.push_str(&format!(
+            "  {submitted} submitted as cluster jobs: `driftlab status` follows them\n"
+        ));
+    }
     let mut ran: Vec<(&str, f64)> = outcomes
         .iter()
         .filter_map(|(id, o)| match o {

@@ -12,7 +12,7 @@ use super::joint::DIR;
 use super::select::ModelSelection;
 use super::{Ctx, Planner, Scope, StageError, StageId};
 use crate::display::physical_display;
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ChannelId, Sensor};
 use crate::io::artefact::{CsvTable, num};
 
@@ -21,6 +21,13 @@ pub(super) const NAME: &str = "compare";
 
 /// The version of the comparison across units; bump it when its tables change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (tables only).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 1024,
+    time_min: 10,
+};
 
 /// The selections to compare: (unit id, selection); the joint fit under the id `joint`.
 type Selections<'a> = [(&'a str, &'a ModelSelection)];

@@ -12,7 +12,7 @@ use serde_json::json;
 
 use super::select::{gmwm_input, gmwm_reads};
 use super::{Ctx, Planner, Scope, StageError, StageId};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::io::artefact::{CsvTable, num};
 
 use crate::config::pipeline::{GivenModel, ModelsSpec};
@@ -28,6 +28,13 @@ pub(super) const NAME: &str = "evaluate";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (a few GMWM fits per axis).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 2,
+    memory_mib: 2048,
+    time_min: 30,
+};
 
 /// Why a given model could not be evaluated.
 #[derive(Debug, thiserror::Error)]

@@ -9,7 +9,7 @@ use serde_json::json;
 
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
 use crate::config::pipeline::{DeclaredUnit, ImuSource, UnitSpec};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ImuLog, Sensor};
 use crate::io::error::IoError;
 use crate::io::imu::{IngestReport, read_imu};
@@ -23,6 +23,13 @@ pub(super) const NAME: &str = "ingest";
 /// Version of this stage's algorithm; bump when its outputs would change (2: the log is
 /// cached as the stage's data).
 pub(super) const VERSION: u32 = 2;
+
+/// What a cluster job of this kind asks for by default (a long log held in memory).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 4096,
+    time_min: 15,
+};
 
 /// The name of the cached log among the stage's data.
 const LOG: &str = "log";

@@ -9,7 +9,7 @@ use serde_json::{Map, Value, json};
 use super::select::{ModelSelection, SelectError, gmwm_input, gmwm_reads};
 use super::{Ctx, Planner, Scope, StageError, StageId};
 use crate::config::pipeline::ModelsSpec;
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::ChannelId;
 use crate::stochastic::selection::{AxisInput, SelectionError, rank_replicates, select_per_sensor};
 use crate::stochastic::wavelet::WaveletVariance;
@@ -19,6 +19,13 @@ pub(super) const NAME: &str = "joint";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (the stacked fits of several units).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 2,
+    memory_mib: 4096,
+    time_min: 120,
+};
 
 /// The folder of the stages across units.
 pub(super) const DIR: &str = "across-units";

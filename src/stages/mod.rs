@@ -20,7 +20,7 @@ use std::str::FromStr;
 
 use crate::config::Pipeline;
 use crate::config::pipeline::UnitSpec;
-use crate::engine::{self, Catalogue, Outputs, Plan, ResultError};
+use crate::engine::{self, Catalogue, Outputs, Plan, Resources, ResultError};
 use crate::io::error::IoError;
 pub use characterise::{ChannelResult, characterise};
 pub use drive::{DriveData, DriveError, Prepared, prepare, simulated_drive};
@@ -139,6 +139,11 @@ macro_rules! catalogue {
                 match self { $(Kind::$variant => $module::VERSION,)* }
             }
 
+            /// What a cluster job of this kind asks for by default.
+            pub fn resources(self) -> Resources {
+                match self { $(Kind::$variant => $module::RESOURCES,)* }
+            }
+
             fn plan(self, b: &mut Planner<'_>, scope: Scope<'_>) {
                 match self { $(Kind::$variant => $module::plan(b, scope),)* }
             }
@@ -251,6 +256,10 @@ impl Catalogue for Stages {
             kind.plan(&mut b, Scope::Pipeline);
         }
         b.finish()
+    }
+
+    fn resources(id: &StageId) -> Resources {
+        id.kind().resources()
     }
 
     fn run(ctx: &Ctx<'_>, id: &StageId) -> Result<Outputs, StageError> {

@@ -11,7 +11,7 @@ use super::characterise::ChannelResult;
 use super::select::ModelSelection;
 use super::{Ctx, Kind, Planner, Scope, StageError, StageId};
 use crate::cache::timestamp::now_utc;
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::report::build::{UnitReport, build};
 use crate::report::model::StageProvenance;
 use crate::report::outage_section::section as outage_section;
@@ -24,6 +24,13 @@ pub(super) const NAME: &str = "report";
 /// The version of the report: bump it when the report's content changes (2: the drive
 /// stages are listed in the provenance).
 pub(super) const VERSION: u32 = 2;
+
+/// What a cluster job of this kind asks for by default (typesetting the PDF: a few seconds).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 2048,
+    time_min: 30,
+};
 
 /// Plan `report` when the pipeline has a `[report]`: it reads every other stage, and the
 /// files of a template folder.

@@ -14,7 +14,7 @@ use super::{Ctx, Planner, Scope, StageError, StageId};
 use crate::calibration::CalibrationError;
 use crate::calibration::accelerometer::AccelCalibration;
 use crate::calibration::gyroscope::{GyroCalibration, GyroStaticBias};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::ImuLog;
 use crate::io::error::IoError;
 pub(crate) use tables::rows;
@@ -24,6 +24,13 @@ pub(super) const NAME: &str = "calibrate";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (a calibration run: seconds).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 1024,
+    time_min: 10,
+};
 
 /// Why a calibration failed.
 #[derive(Debug, thiserror::Error)]

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 
 use crate::config::pipeline::{AnalysisSpec, Compat, LevelChoice, WvChoice};
 use crate::imu_log::{ChannelId, ImuLog, Sensor};
@@ -31,6 +31,13 @@ pub(super) const NAME: &str = "characterise";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (channels in parallel; 1.8 s for a 1e6-sample six-axis log here).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 2,
+    memory_mib: 4096,
+    time_min: 30,
+};
 
 /// Most ACF points kept for plots and artefacts (all short lags, then log-spaced).
 const ACF_POINTS: usize = 400;

@@ -12,7 +12,7 @@ use serde_json::json;
 
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
 use crate::config::pipeline::{DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ImuLog, Timebase};
 use crate::nav::earth::Geodetic;
 use crate::nav::ekf::Initialisation;
@@ -27,6 +27,13 @@ pub(super) const NAME: &str = "drive";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (a simulated drive of 360k epochs in about a second).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 4096,
+    time_min: 30,
+};
 
 /// Names of the stage's data.
 const INCREMENTS: &str = "increments";

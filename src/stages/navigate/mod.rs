@@ -13,7 +13,7 @@ use serde_json::json;
 use super::drive::{self, StartReport};
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
 use crate::config::pipeline::{FilterErrors, ImuSource, UnitNavSpec};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::nav::ekf::{
     EkfConfig, EkfError, EkfSolution, Initialisation, OutputOptions, run as ekf,
 };
@@ -33,6 +33,13 @@ pub(super) const NAME: &str = "navigate";
 /// Version of this stage's algorithm; bump when its outputs would change (2: the drive is
 /// the `drive` stage's).
 pub(super) const VERSION: u32 = 2;
+
+/// What a cluster job of this kind asks for by default (one filter, single-threaded: 1 s per 360k epochs of 39 states here).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 1,
+    memory_mib: 4096,
+    time_min: 60,
+};
 
 /// Why a variant could not run.
 #[derive(Debug, thiserror::Error)]

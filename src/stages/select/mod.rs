@@ -12,7 +12,7 @@ use serde_json::{Value, json};
 use super::characterise::{ChannelResult, WvUsed};
 use super::{Ctx, Planner, Scope, StageError, StageId};
 use crate::config::pipeline::{ModelsSpec, UnitSpec};
-use crate::engine::Outputs;
+use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ChannelId, Sensor};
 use crate::io::wv_table::read_wv;
 use crate::stochastic::gmwm::GmwmFit;
@@ -26,6 +26,13 @@ pub(super) const NAME: &str = "select";
 
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
+
+/// What a cluster job of this kind asks for by default (axes × models in parallel; paper-44 on six axes in 6–9 s here).
+pub(super) const RESOURCES: Resources = Resources {
+    cpus: 2,
+    memory_mib: 2048,
+    time_min: 60,
+};
 
 /// Why the selection could not run.
 #[derive(Debug, thiserror::Error)]
