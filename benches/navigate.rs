@@ -83,6 +83,7 @@ fn main() {
         vel_sd_ned_m_s: [0.05; 3],
         att_sd_rpy_rad: [0.1f64.to_radians(), 0.1f64.to_radians(), 1f64.to_radians()],
         sensor_estimates: None,
+        coupling: None,
     };
     let outages = [(610.0, 670.0), (1020.0, 1080.0), (1390.0, 1450.0)]
         .map(|(a, b)| OutageWindow::new(a, b).expect("window"));

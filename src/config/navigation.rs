@@ -17,10 +17,9 @@ use crate::config::pipeline::{
 use crate::config::schema::{
     RawFilter, RawOutages, RawScaleFactor, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
 };
-use crate::config::simulate::axis_model;
+use crate::config::simulate::{axis_model, per_axis_models};
 use crate::config::units::{Dimension, parse_quantity_as, suggest};
 use crate::config::validate::Validator;
-use crate::imu_log::Sensor;
 use crate::nav::earth::Geodetic;
 use crate::nav::error_model::ScaleFactorOptions;
 use crate::nav::mechanization::NavState;
@@ -415,17 +414,21 @@ fn filter(
         .as_ref()
         .map_or(f.errors.span(), Spanned::span);
     let explicit = kind == "explicit";
-    match (explicit, &f.gyro, &f.accel) {
-        (true, Some(_), Some(_)) | (false, None, None) => {}
-        (true, ..) => v.report(
+    let covered = per_axis_models([&f.gyro, &f.accel], f.axis_models()).len() == 6;
+    let given = [&f.gyro, &f.accel]
+        .into_iter()
+        .chain(f.axis_models())
+        .find_map(Option::as_ref);
+    match (explicit, covered, given) {
+        (true, true, _) | (false, _, None) => {}
+        (true, false, _) => v.report(
             span.clone(),
-            "`errors = \"explicit\"` needs both a `gyro` and an `accel` model",
+            "`errors = \"explicit\"` needs both a `gyro` and an `accel` model (or one per axis: `gyro_x`, …, `accel_z`)",
             Some("e.g. `gyro = { wn = \"0.3 deg/√h\", gm = [{ sigma = \"10 deg/h\", tau = \"300 s\" }] }`".into()),
         ),
-        (false, g, a) => {
-            let span = g.as_ref().or(a.as_ref()).map(Spanned::span).expect("one given");
+        (false, _, Some(m)) => {
             v.report(
-                span,
+                m.span(),
                 format!("`gyro`/`accel` models are read only with `errors = \"explicit\"`, not `{kind}`"),
                 None,
             );
@@ -541,12 +544,11 @@ fn scale_factor(v: &mut Validator, s: &Spanned<RawScaleFactor>) -> [Option<Scale
     })
 }
 
-/// The explicit gyro and accel models, per-sample at [`EXPLICIT_DT_S`], the same for the
-/// three axes of a sensor.
+/// The explicit models of the six channels (gyro x … accel z), per-sample at
+/// [`EXPLICIT_DT_S`]: each axis' own (`gyro_x`, …) or else its sensor's.
 fn explicit_models(v: &mut Validator, f: &RawFilter) -> Option<[Vec<Process>; 6]> {
-    let mut per_sensor = Vec::new();
-    for (sensor, m) in [(Sensor::Gyro, &f.gyro), (Sensor::Accel, &f.accel)] {
-        let m = m.as_ref()?;
+    let mut per_axis = Vec::new();
+    for (id, m) in per_axis_models([&f.gyro, &f.accel], f.axis_models()) {
         if let Some(b) = &m.get_ref().bias {
             v.report(
                 b.span(),
@@ -555,23 +557,15 @@ fn explicit_models(v: &mut Validator, f: &RawFilter) -> Option<[Vec<Process>; 6]
             );
             return None;
         }
-        let (_, terms) = axis_model(v, sensor, m.get_ref())?;
+        let (_, terms) = axis_model(v, id.sensor, m.get_ref())?;
         let model = processes(&terms, EXPLICIT_DT_S);
         if model.is_empty() {
             v.report(m.span(), "this model has no process", None);
             return None;
         }
-        per_sensor.push(model);
+        per_axis.push(model);
     }
-    let (g, a) = (&per_sensor[0], &per_sensor[1]);
-    Some([
-        g.clone(),
-        g.clone(),
-        g.clone(),
-        a.clone(),
-        a.clone(),
-        a.clone(),
-    ])
+    per_axis.try_into().ok()
 }
 
 /// `turn_on_bias = { gyro, accel }` → [gyro rad/s, accel m/s²].
@@ -887,6 +881,72 @@ gnss_rate_hz = 1
             e[0].0.contains("needs both a `gyro` and an `accel`"),
             "{e:?}"
         );
+    }
+
+    /// The snippet of docs/navigation-study.md (the paper's Table 2 standard filter) parses to
+    /// the printed β per axis and σ_GM = 1 deg/h (gyros) and 1 m/s² (accelerometers), with the
+    /// simulated IMU's white noise; converted by hand: 1 deg/h = π/180/3600 rad/s,
+    /// 0.15 deg/√h = 0.15·π/180/60 rad/√s, 0.03 m/s/√h = 0.03/60 m/s/√s.
+    #[test]
+    fn table_2_standard_filter_parses_to_the_printed_values() {
+        use crate::config::pipeline::{EXPLICIT_DT_S, FilterErrors};
+        use crate::stochastic::physical_model::PhysicalTerm;
+        let doc = include_str!("../../docs/navigation-study.md");
+        let block = doc
+            .split("<!-- table2-standard")
+            .nth(1)
+            .and_then(|rest| rest.split("```toml\n").nth(1))
+            .and_then(|rest| rest.split("```").next())
+            .expect("the Table 2 snippet");
+        let text = pipeline(block);
+        let p = parse(
+            &text,
+            "t.toml",
+            std::path::Path::new("."),
+            &Default::default(),
+        )
+        .unwrap();
+        let filter = &p.navigation.unwrap().filters[0];
+        assert_eq!(filter.name, "table2");
+        let FilterErrors::Explicit(models) = &filter.errors else {
+            panic!("{:?}", filter.errors)
+        };
+        let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
+        let printed_beta = [
+            0.00021,
+            0.0002,
+            0.005197,
+            0.000115275,
+            0.0001579941,
+            0.00090662653,
+        ];
+        let sigma = [deg_h, deg_h, deg_h, 1.0, 1.0, 1.0];
+        let wn = [
+            0.15f64.to_radians() / 60.0,
+            0.15f64.to_radians() / 60.0,
+            0.18f64.to_radians() / 60.0,
+            0.03 / 60.0,
+            0.03 / 60.0,
+            0.04 / 60.0,
+        ];
+        for c in 0..6 {
+            assert_eq!(models[c].len(), 2, "channel {c}: {:?}", models[c]);
+            for p in &models[c] {
+                match p.physical_term(EXPLICIT_DT_S).unwrap() {
+                    PhysicalTerm::GaussMarkov {
+                        beta_per_s,
+                        sigma: s,
+                    } => {
+                        assert!((beta_per_s / printed_beta[c] - 1.0).abs() < 1e-7, "{c}");
+                        assert!((s / sigma[c] - 1.0).abs() < 1e-12, "{c}: {s}");
+                    }
+                    PhysicalTerm::WhiteNoise { density } => {
+                        assert!((density / wn[c] - 1.0).abs() < 1e-12, "{c}: {density}");
+                    }
+                    other => panic!("{other:?}"),
+                }
+            }
+        }
     }
 
     #[test]

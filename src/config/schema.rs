@@ -100,9 +100,30 @@ pub(crate) struct RawFilter {
     pub scale_factor: Option<Spanned<RawScaleFactor>>,
     /// `"constant"` (default) or `"tentative"`: what an ACF fit without correlation gives.
     pub no_correlation: Option<Spanned<String>>,
-    /// Explicit models (`errors = "explicit"`), the keys of a simulated axis without `bias`.
+    /// Explicit models (`errors = "explicit"`), the keys of a simulated axis without `bias`:
+    /// per sensor, or per axis (`gyro_x`, …; these win over the sensor's).
     pub gyro: Option<Spanned<RawAxisModel>>,
     pub accel: Option<Spanned<RawAxisModel>>,
+    pub gyro_x: Option<Spanned<RawAxisModel>>,
+    pub gyro_y: Option<Spanned<RawAxisModel>>,
+    pub gyro_z: Option<Spanned<RawAxisModel>>,
+    pub accel_x: Option<Spanned<RawAxisModel>>,
+    pub accel_y: Option<Spanned<RawAxisModel>>,
+    pub accel_z: Option<Spanned<RawAxisModel>>,
+}
+
+impl RawFilter {
+    /// The per-axis model keys, gyro x … accel z.
+    pub(crate) fn axis_models(&self) -> [&Option<Spanned<RawAxisModel>>; 6] {
+        [
+            &self.gyro_x,
+            &self.gyro_y,
+            &self.gyro_z,
+            &self.accel_x,
+            &self.accel_y,
+            &self.accel_z,
+        ]
+    }
 }
 
 /// `scale_factor = { gyro_ppm = 1000, accel_ppm = 1000, tau_s = 3600 }`: one state per axis of

@@ -136,6 +136,21 @@ pub struct Initialisation {
     /// Initial sensor-state estimates (length = sensor states); zeros when `None`. Their σ
     /// come from the layout ([`crate::nav::error_model::SensorState::initial_sd`]).
     pub sensor_estimates: Option<Vec<f64>>,
+    /// Initial navigation errors that depend linearly on the sensor errors (e.g. the tilt of
+    /// levelling at rest, [`crate::nav::start::levelling_coupling`]); `None`: independent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<InitialCoupling>,
+}
+
+/// Initial navigation errors that are linear in the sensor states, δn₀ = G x₀ + ε with ε
+/// independent of x₀ (its covariance the σ of [`Initialisation`]): P0 gains
+/// P_nn += G P_xx Gᵀ and P_nx = G P_xx, with P_xx the sensor states' initial (diagonal)
+/// covariance, i.e. exactly the covariance of that relation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InitialCoupling {
+    /// Column i of G, ∂δn/∂x_i for sensor state i over the 9 navigation states (δr NED [m],
+    /// δv NED [m/s], φ [rad], per unit of the state).
+    pub nav_per_sensor_state: Vec<[f64; 9]>,
 }
 
 /// Why the filter stopped.
@@ -386,6 +401,22 @@ impl Ekf {
         for (i, st) in model.states().iter().enumerate() {
             s[i * m + i] = st.initial_sd * st.initial_sd;
         }
+        let mut b = vec![Vec9::zeros(); m];
+        if let Some(c) = &init.coupling {
+            let g = &c.nav_per_sensor_state;
+            if g.len() != m || g.iter().flatten().any(|x| !x.is_finite()) {
+                return Err(EkfError::Config(format!(
+                    "the initial coupling needs {m} finite columns, got {}",
+                    g.len()
+                )));
+            }
+            for (i, col) in g.iter().enumerate() {
+                let col = Vec9::from_column_slice(col);
+                let var = s[i * m + i];
+                b[i] = col * var;
+                a += col * col.transpose() * var;
+            }
+        }
         let states = model.states();
         let feed: Vec<Feed> = states.iter().map(|s| s.feed()).collect();
         let coef = feed
@@ -399,12 +430,7 @@ impl Ekf {
             time_s,
             epoch: 0,
             x,
-            cov: Covariance {
-                m,
-                a,
-                b: vec![Vec9::zeros(); m],
-                s,
-            },
+            cov: Covariance { m, a, b, s },
             channel: states.iter().map(|s| s.channel).collect(),
             feed,
             coef,
@@ -1203,7 +1229,6 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
 
     use crate::nav::attitude::rotvec_from_quat;
-    use crate::nav::earth::offset_to_geodetic;
     use crate::nav::error_model::{
         CHANNELS, LayoutOptions, ScaleFactorOptions, first_order_approximation,
     };
@@ -1269,22 +1294,16 @@ mod tests {
 
     /// `truth` with errors drawn from the initial σ.
     fn perturbed_initialisation(truth: &NavState, rng: &mut ChaCha8Rng) -> Initialisation {
-        let (pos_sd, vel_sd, att_sd) = initial_sd();
-        let dr = Vector3::from(pos_sd.map(|s| s * normal(rng)));
-        let dv = Vector3::from(vel_sd.map(|s| s * normal(rng)));
-        let [r, p, y] = att_sd.map(|s| s * normal(rng));
-        let [r0, p0, y0] = truth.euler_rad();
-        Initialisation {
-            state: NavState::from_euler(
-                offset_to_geodetic(&truth.pos, &dr),
-                truth.vel_ned_m_s + dv,
-                [r0 + r, p0 + p, y0 + y],
-            ),
-            pos_sd_ned_m: pos_sd,
-            vel_sd_ned_m_s: vel_sd,
-            att_sd_rpy_rad: att_sd,
-            sensor_estimates: None,
-        }
+        let (pos_ned_m, vel_ned_m_s, att_rpy_rad) = initial_sd();
+        crate::nav::start::perturbed_truth(
+            truth,
+            &crate::nav::start::StartSd {
+                pos_ned_m,
+                vel_ned_m_s,
+                att_rpy_rad,
+            },
+            rng,
+        )
     }
 
     /// The 30-minute straight-with-turns drive at 200 Hz with the true model on every axis
@@ -1557,6 +1576,7 @@ mod tests {
             vel_sd_ned_m_s: [0.1; 3],
             att_sd_rpy_rad: [0.01; 3],
             sensor_estimates: None,
+            coupling: None,
         };
         let config = EkfConfig {
             lever_arm_b_m: [0.5, -0.3, -1.2],

@@ -10,3 +10,4 @@ pub mod error_model;
 pub mod mechanization;
 pub mod outage;
 pub mod series;
+pub mod start;

@@ -429,6 +429,7 @@ fn start(
                 vel_sd_ned_m_s: [0.1; 3],
                 att_sd_rpy_rad: nav.attitude_sd_rad,
                 sensor_estimates: None,
+                coupling: None,
             },
             first,
             report: StartReport {
@@ -530,6 +531,7 @@ fn start(
             vel_sd_ned_m_s: [vel_sd; 3],
             att_sd_rpy_rad: nav.attitude_sd_rad,
             sensor_estimates: None,
+            coupling: None,
         },
         first,
         report: StartReport {

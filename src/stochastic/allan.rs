@@ -1049,26 +1049,79 @@ pub fn fit_avlr(av: &AllanVariance, options: &AvlrOptions) -> Result<AvlrFit, Al
     let avar: Vec<f64> = used.iter().map(|p| p.avar).collect();
     let weights: Vec<f64> = used
         .iter()
-        .map(|p| match options.weighting {
-            AvlrWeighting::Uniform => 1.0,
-            AvlrWeighting::Edf => {
-                0.5 * p
-                    .edf
-                    .unwrap_or(av.n_samples as f64 / p.cluster_samples as f64 - 1.0)
-            }
-        })
+        .map(|p| point_weight(av, p, options.weighting))
         .collect();
-    let model = |c: &[f64]| -> Vec<f64> {
-        basis
+    let LogSpaceFit {
+        coefficients: c,
+        iterations,
+        ..
+    } = log_space_fit(&basis, &avar, &weights);
+    let fitted_avar = basis_model(&basis, &c);
+    let rms_log_residual = (fitted_avar
+        .iter()
+        .zip(&avar)
+        .map(|(m, y)| (m / y).ln().powi(2))
+        .sum::<f64>()
+        / avar.len() as f64)
+        .sqrt();
+    Ok(AvlrFit {
+        terms: terms
             .iter()
-            .map(|row| row.iter().zip(c).map(|(f, c)| f * c).sum())
-            .collect()
-    };
+            .zip(&c)
+            .map(|(&term, &c2)| AvlrTerm {
+                term,
+                value: c2.max(0.0).sqrt(),
+            })
+            .collect(),
+        dt_s: av.dt_s,
+        tau_s: used.iter().map(|p| p.tau_s).collect(),
+        avar,
+        fitted_avar,
+        rms_log_residual,
+        iterations,
+    })
+}
+
+/// The weight of an AV point in a log-space fit ([`AvlrWeighting`]).
+pub(crate) fn point_weight(av: &AllanVariance, p: &AllanPoint, weighting: AvlrWeighting) -> f64 {
+    match weighting {
+        AvlrWeighting::Uniform => 1.0,
+        AvlrWeighting::Edf => {
+            0.5 * p
+                .edf
+                .unwrap_or(av.n_samples as f64 / p.cluster_samples as f64 - 1.0)
+        }
+    }
+}
+
+/// Σ_j c_j basis_ij for every row i.
+pub(crate) fn basis_model(basis: &[Vec<f64>], c: &[f64]) -> Vec<f64> {
+    basis
+        .iter()
+        .map(|row| row.iter().zip(c).map(|(f, c)| f * c).sum())
+        .collect()
+}
+
+/// The result of [`log_space_fit`].
+pub(crate) struct LogSpaceFit {
+    /// Coefficients c_j ≥ 0 of the basis columns.
+    pub coefficients: Vec<f64>,
+    /// Σ_i w_i (ln model_i − ln AVAR_i)² at the solution.
+    pub objective: f64,
+    pub iterations: usize,
+}
+
+/// min over c ≥ 0 of Σ_i w_i (ln Σ_j c_j basis_ij − ln avar_i)², as described at
+/// [`fit_avlr`] (start from the relative-residual NNLS, then Gauss–Newton steps in log space,
+/// each an NNLS problem, with step halving). `basis` has one row per point, at most 5
+/// columns.
+pub(crate) fn log_space_fit(basis: &[Vec<f64>], avar: &[f64], weights: &[f64]) -> LogSpaceFit {
+    let model = |c: &[f64]| basis_model(basis, c);
     let objective = |c: &[f64]| -> f64 {
         model(c)
             .iter()
-            .zip(&avar)
-            .zip(&weights)
+            .zip(avar)
+            .zip(weights)
             .map(|((m, y), w)| {
                 if *m > 0.0 {
                     w * (m / y).ln().powi(2)
@@ -1083,18 +1136,14 @@ pub fn fit_avlr(av: &AllanVariance, options: &AvlrOptions) -> Result<AvlrFit, Al
         let rows = basis
             .iter()
             .zip(scales)
-            .zip(&weights)
+            .zip(weights)
             .map(|((row, s), w)| row.iter().map(|f| f * w.sqrt() / s).collect())
             .collect();
-        let rhs = rhs
-            .iter()
-            .zip(&weights)
-            .map(|(b, w)| b * w.sqrt())
-            .collect();
+        let rhs = rhs.iter().zip(weights).map(|(b, w)| b * w.sqrt()).collect();
         (rows, rhs)
     };
     // Start: relative residuals.
-    let (rows, rhs) = weighted(&avar, &vec![1.0; avar.len()]);
+    let (rows, rhs) = weighted(avar, &vec![1.0; avar.len()]);
     let mut c = nnls(&rows, &rhs);
     let mut f = objective(&c);
     let mut iterations = 0;
@@ -1105,7 +1154,7 @@ pub fn fit_avlr(av: &AllanVariance, options: &AvlrOptions) -> Result<AvlrFit, Al
         let m = model(&c);
         let b: Vec<f64> = m
             .iter()
-            .zip(&avar)
+            .zip(avar)
             .map(|(mi, y)| 1.0 + (y / mi).ln())
             .collect();
         let (rows, rhs) = weighted(&m, &b);
@@ -1133,30 +1182,11 @@ pub fn fit_avlr(av: &AllanVariance, options: &AvlrOptions) -> Result<AvlrFit, Al
             break;
         }
     }
-    let fitted_avar = model(&c);
-    let rms_log_residual = (fitted_avar
-        .iter()
-        .zip(&avar)
-        .map(|(m, y)| (m / y).ln().powi(2))
-        .sum::<f64>()
-        / avar.len() as f64)
-        .sqrt();
-    Ok(AvlrFit {
-        terms: terms
-            .iter()
-            .zip(&c)
-            .map(|(&term, &c2)| AvlrTerm {
-                term,
-                value: c2.max(0.0).sqrt(),
-            })
-            .collect(),
-        dt_s: av.dt_s,
-        tau_s: used.iter().map(|p| p.tau_s).collect(),
-        avar,
-        fitted_avar,
-        rms_log_residual,
+    LogSpaceFit {
+        coefficients: c,
+        objective: f,
         iterations,
-    })
+    }
 }
 
 /// min ‖A c − b‖² subject to c ≥ 0, for a few columns (A given by rows), exactly: the optimum

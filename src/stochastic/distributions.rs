@@ -80,6 +80,11 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
     }
 }
 
+/// Standard normal CDF Φ(z), accurate in relative terms in the lower tail.
+pub fn normal_cdf(z: f64) -> f64 {
+    normal_cdf_pair(z).0
+}
+
 /// Standard normal CDF Φ(z) and its complement, via erfc(x) = Q(½, x²).
 fn normal_cdf_pair(z: f64) -> (f64, f64) {
     let x = z / std::f64::consts::SQRT_2;

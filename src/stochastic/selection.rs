@@ -72,6 +72,7 @@ use crate::stochastic::gmwm::{
 use crate::stochastic::model::{Model, ModelError, ModelSet, parameter_count};
 use crate::stochastic::process::{Process, ProcessKind};
 use crate::stochastic::wavelet::WaveletVariance;
+use crate::stochastic::wv_covariance::haar_wv_covariance;
 
 /// Why a ranking could not be computed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -96,6 +97,10 @@ pub enum CovarianceSource {
     /// Full sample covariance of the WVs of `replicates` series simulated from the largest
     /// model's fit (seed `seed`).
     Bootstrap { replicates: usize, seed: u64 },
+    /// Full model-based (asymptotic, Gaussian) covariance under the largest model's fit,
+    /// with the correlation between scales and a finite-record correction
+    /// ([`haar_wv_covariance`]): the bootstrap's expectation without its Monte-Carlo noise.
+    Analytic,
 }
 
 /// How the optimism is estimated.
@@ -272,6 +277,38 @@ pub fn rank_replicates(
     wvs: &[WaveletVariance],
     options: &SelectionOptions,
 ) -> Result<Ranking, SelectionError> {
+    let bootstrap_replicates = match options.optimism {
+        OptimismMethod::Asymptotic {
+            covariance: CovarianceSource::Bootstrap { replicates, .. },
+        }
+        | OptimismMethod::Bootstrap { replicates, .. } => Some(replicates),
+        OptimismMethod::Asymptotic { .. } => None,
+    };
+    if let Some(replicates) = bootstrap_replicates.filter(|&b| b < 2) {
+        return Err(SelectionError::TooFewReplicates(replicates));
+    }
+    let fitted = fit_set(set, wvs, options)?;
+    score(set, wvs, &fitted, options)
+}
+
+/// Every model of a set fitted to the same data: the part of a ranking that does not depend
+/// on the optimism (so that several optimisms can be compared on one set of fits).
+struct FittedSet {
+    data: WvData,
+    /// The set's models, then the reference model if it is not in the set.
+    models: Vec<Model>,
+    fits: Vec<GmwmFit>,
+    /// Index of the reference model in `models`.
+    largest: usize,
+}
+
+/// Fits every model of `set` (and the reference model) to `wvs`, in waves of increasing
+/// size (see the module documentation).
+fn fit_set(
+    set: &ModelSet,
+    wvs: &[WaveletVariance],
+    options: &SelectionOptions,
+) -> Result<FittedSet, SelectionError> {
     let data = WvData::replicates(wvs)?;
     if set.is_empty() {
         return Err(ModelError::EmptySet.into());
@@ -295,18 +332,6 @@ pub fn rank_replicates(
                 })
                 .expect("non-empty set")
         });
-    let bootstrap_replicates = match options.optimism {
-        OptimismMethod::Asymptotic {
-            covariance: CovarianceSource::Bootstrap { replicates, .. },
-        }
-        | OptimismMethod::Bootstrap { replicates, .. } => Some(replicates),
-        OptimismMethod::Asymptotic { .. } => None,
-    };
-    if let Some(replicates) = bootstrap_replicates.filter(|&b| b < 2) {
-        return Err(SelectionError::TooFewReplicates(replicates));
-    }
-
-    // Fits, in waves of increasing size.
     let mut models: Vec<Model> = set.entries.iter().map(|e| e.model).collect();
     let largest_position = match models.iter().position(|m| *m == largest) {
         Some(i) => i,
@@ -336,8 +361,29 @@ pub fn rank_replicates(
             fits[i] = Some(result?);
         }
     }
-    let fits: Vec<GmwmFit> = fits.into_iter().map(|f| f.expect("fitted")).collect();
-    let largest_fit = fits[largest_position].clone();
+    Ok(FittedSet {
+        data,
+        models,
+        fits: fits.into_iter().map(|f| f.expect("fitted")).collect(),
+        largest: largest_position,
+    })
+}
+
+/// The optimism, goodness of fit and ranking of fitted models (`options.optimism` must have
+/// been checked by the caller).
+fn score(
+    set: &ModelSet,
+    wvs: &[WaveletVariance],
+    fitted: &FittedSet,
+    options: &SelectionOptions,
+) -> Result<Ranking, SelectionError> {
+    let FittedSet {
+        data,
+        models,
+        fits,
+        largest,
+    } = fitted;
+    let largest_fit = fits[*largest].clone();
 
     // Optimism and V.
     let n_set = set.len();
@@ -348,14 +394,17 @@ pub fn rank_replicates(
         OptimismMethod::Asymptotic { covariance } => {
             let (v, size) = match covariance {
                 CovarianceSource::Intervals => (data.interval_covariance(), None),
+                CovarianceSource::Analytic => {
+                    (analytic_covariance(&largest_fit.processes, wvs, data), None)
+                }
                 CovarianceSource::Bootstrap { replicates, seed } => {
                     let sims = simulate_replicates(&largest_fit.processes, wvs, replicates, seed);
-                    (stacked_covariance(&sims, &data), Some(replicates))
+                    (stacked_covariance(&sims, data), Some(replicates))
                 }
             };
             let optimisms = (0..n_set)
                 .into_par_iter()
-                .map(|i| asymptotic_optimism(&fits[i].processes, &data, &v, options.compat))
+                .map(|i| asymptotic_optimism(&fits[i].processes, data, &v, options.compat))
                 .collect();
             (optimisms, v, size)
         }
@@ -365,7 +414,7 @@ pub fn rank_replicates(
                 .iter()
                 .map(|wvs_h| WvData::replicates(wvs_h))
                 .collect::<Result<_, _>>()?;
-            let v = stacked_covariance(&sims, &data);
+            let v = stacked_covariance(&sims, data);
             let optimisms = (0..n_set)
                 .into_par_iter()
                 .map(|i| bootstrap_optimism(&models[i], &fits[i], &sim_data, &omega, &options.fit))
@@ -390,7 +439,7 @@ pub fn rank_replicates(
             let (_, statistic, _) = refit_from(
                 &models[i],
                 &fits[i].processes,
-                &data,
+                data,
                 Some(&weight),
                 &options.fit,
             )?;
@@ -433,13 +482,11 @@ pub fn rank_replicates(
         rows[i].rank = rank + 1;
     }
     let (selected, fallback) = select(&rows, options.rule);
-    let mut fits = fits;
-    fits.truncate(n_set);
     Ok(Ranking {
         channel: None,
         set: set.name.clone(),
         rows,
-        fits,
+        fits: fits[..n_set].to_vec(),
         selected,
         rule: options.rule,
         fallback,
@@ -756,6 +803,21 @@ fn stacked_covariance(sims: &[Vec<WaveletVariance>], data: &WvData) -> DMatrix<f
     v
 }
 
+/// Block-diagonal model-based covariance of the stacked rows under `processes`
+/// ([`haar_wv_covariance`] per replicate of the data).
+fn analytic_covariance(
+    processes: &[Process],
+    wvs: &[WaveletVariance],
+    data: &WvData,
+) -> DMatrix<f64> {
+    let mut v = DMatrix::zeros(data.len(), data.len());
+    for (wv, block) in wvs.iter().zip(data.blocks()) {
+        v.view_mut((block.start, block.start), (block.len(), block.len()))
+            .copy_from(&haar_wv_covariance(processes, wv));
+    }
+    v
+}
+
 /// Pseudo-inverse of a symmetric positive semi-definite matrix (eigenvalues below 1e-12 of
 /// the largest treated as 0).
 fn symmetric_pinv(v: &DMatrix<f64>) -> DMatrix<f64> {
@@ -775,6 +837,7 @@ mod tests {
     use crate::sim::simulate_model;
     use crate::stochastic::distributions::normal_quantile;
     use crate::stochastic::gmwm::fit;
+    use crate::stochastic::summary_stats::wilson_interval;
     use crate::stochastic::wavelet::{LevelConvention, classical_wv, max_levels};
     use crate::test_data::{data_file, read_columns, synthetic_wv, three_gm_truth};
 
@@ -1062,6 +1125,179 @@ mod tests {
              {}/{replications} with the bootstrap V",
             hits[0], hits[1]
         );
+    }
+
+    /// A simulated log of known structure for [`wic_structure_recovery`].
+    struct Truth {
+        name: &'static str,
+        processes: Vec<Process>,
+        model: Model,
+        n: usize,
+        set: ModelSet,
+    }
+
+    /// paper.toml's simulated IMU, gyro x and accel x (3GM + WN + RW, τ_c 0.3, 20, 400 s,
+    /// 4 h at 100 Hz); 3GM + WN + RW with correlation times a decade apart
+    /// ([`three_gm_truth`]); QN + WN + RW + DR among the 63 sub-models of
+    /// 3GM + WN + QN + RW + DR (simts' `auto_imu` default set).
+    fn recovery_truths() -> Vec<Truth> {
+        use crate::stochastic::physical_model::PhysicalTerm;
+        let dt = 0.01;
+        let deg = std::f64::consts::PI / 180.0;
+        let mg = 9.806_65e-3;
+        let paper = |wn: f64, rw: f64, gm: [(f64, f64); 3]| -> Vec<Process> {
+            let mut terms = vec![
+                PhysicalTerm::WhiteNoise { density: wn },
+                PhysicalTerm::RandomWalk { coefficient: rw },
+            ];
+            terms.extend(gm.map(|(sigma, tau)| PhysicalTerm::GaussMarkov {
+                beta_per_s: 1.0 / tau,
+                sigma,
+            }));
+            terms.iter().map(|t| t.process(dt)).collect()
+        };
+        vec![
+            Truth {
+                name: "paper.toml gyro x",
+                // 0.15 deg/√h, 20 deg/h/√h, GMs 0.003, 0.0015, 0.003 deg/s.
+                processes: paper(
+                    0.15 * deg / 60.0,
+                    20.0 * deg / 3600.0 / 60.0,
+                    [
+                        (0.003 * deg, 0.3),
+                        (0.0015 * deg, 20.0),
+                        (0.003 * deg, 400.0),
+                    ],
+                ),
+                model: m("3GM+WN+RW"),
+                n: 1_440_000,
+                set: ModelSet::paper_44(),
+            },
+            Truth {
+                name: "paper.toml accel x",
+                // 0.03 m/s/√h, 0.1 m/s/h^1.5, GMs 0.1, 0.03, 0.06 mg.
+                processes: paper(
+                    0.03 / 60.0,
+                    0.1 / 3600.0 / 60.0,
+                    [(0.1 * mg, 0.3), (0.03 * mg, 20.0), (0.06 * mg, 400.0)],
+                ),
+                model: m("3GM+WN+RW"),
+                n: 1_440_000,
+                set: ModelSet::paper_44(),
+            },
+            Truth {
+                name: "3GM+WN+RW, τ_c 0.1/1/10 s",
+                processes: three_gm_truth(),
+                model: m("3GM+WN+RW"),
+                n: 1 << 20,
+                set: ModelSet::paper_44(),
+            },
+            Truth {
+                name: "QN+WN+RW+DR",
+                processes: vec![
+                    Process::WhiteNoise { sigma2: 1.0 },
+                    Process::Quantization { q2: 0.5 },
+                    Process::RandomWalk { gamma2: 1e-6 },
+                    Process::Drift { omega: 1e-5 },
+                ],
+                model: m("QN+WN+RW+DR"),
+                n: 1 << 18,
+                set: ModelSet::nested(&m("3GM+WN+QN+RW+DR")),
+            },
+        ]
+    }
+
+    /// The WIC structure-recovery study (docs/wic-selection.md): for each truth and seed, one
+    /// simulated log, its classical WV, every model of the set fitted once, then ranked with
+    /// each source of V; counts how often the true structure ranks first. Rerun with
+    /// `WIC_SEEDS=100 WIC_TRUTHS=0,1,2,3 cargo test --release --lib -- --ignored --nocapture
+    /// wic_structure_recovery` (truths by index in [`recovery_truths`]).
+    #[test]
+    #[ignore]
+    fn wic_structure_recovery() {
+        let seeds: u64 = std::env::var("WIC_SEEDS").map_or(40, |s| s.parse().unwrap());
+        let chosen: Option<Vec<usize>> = std::env::var("WIC_TRUTHS")
+            .ok()
+            .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect());
+        let variants = [
+            ("intervals", CovarianceSource::Intervals),
+            (
+                "bootstrap",
+                CovarianceSource::Bootstrap {
+                    replicates: 50,
+                    seed: 1337,
+                },
+            ),
+            ("analytic", CovarianceSource::Analytic),
+        ];
+        for (t, truth) in recovery_truths().into_iter().enumerate() {
+            if chosen.as_ref().is_some_and(|c| !c.contains(&t)) {
+                continue;
+            }
+            let mut hits = vec![vec![false; seeds as usize]; variants.len()];
+            let mut winners: Vec<BTreeMap<String, usize>> = vec![BTreeMap::new(); variants.len()];
+            let mut score_s = vec![0.0; variants.len()];
+            let mut fit_s = 0.0;
+            for seed in 0..seeds {
+                let x = simulate_model(&truth.processes, truth.n, 5000 + seed, 0);
+                let wv = classical_wv(&x, max_levels(truth.n, LevelConvention::Estimation), 0.05);
+                let wvs = std::slice::from_ref(&wv);
+                let start = std::time::Instant::now();
+                let base = SelectionOptions::default();
+                let fitted = fit_set(&truth.set, wvs, &base).unwrap();
+                fit_s += start.elapsed().as_secs_f64();
+                let mut line = format!("{} seed {seed}:", truth.name);
+                for (k, (name, covariance)) in variants.iter().enumerate() {
+                    let options = SelectionOptions {
+                        optimism: OptimismMethod::Asymptotic {
+                            covariance: *covariance,
+                        },
+                        ..base.clone()
+                    };
+                    let start = std::time::Instant::now();
+                    let ranking = score(&truth.set, wvs, &fitted, &options).unwrap();
+                    score_s[k] += start.elapsed().as_secs_f64();
+                    let best = ranking.by_rank()[0].model;
+                    hits[k][seed as usize] = best == truth.model;
+                    *winners[k].entry(best.to_string()).or_default() += 1;
+                    line += &format!(" {name} {best}");
+                }
+                eprintln!("{line}");
+            }
+            let n = seeds as usize;
+            eprintln!(
+                "== {} (N = {} samples, {} models, {seeds} seeds; fits {:.2} s per seed)",
+                truth.name,
+                truth.n,
+                truth.set.len(),
+                fit_s / seeds as f64
+            );
+            for (k, (name, _)) in variants.iter().enumerate() {
+                let h = hits[k].iter().filter(|&&x| x).count();
+                let rate = wilson_interval(h as f64, n, 0.95).unwrap();
+                let mut top: Vec<(&String, &usize)> = winners[k].iter().collect();
+                top.sort_by(|a, b| b.1.cmp(a.1));
+                eprintln!(
+                    "{name}: true structure first {h}/{n} = {:.2} [{:.2}, {:.2}]; ranking {:.3} s per seed; winners {:?}",
+                    rate.share,
+                    rate.ci_low,
+                    rate.ci_high,
+                    score_s[k] / seeds as f64,
+                    &top[..top.len().min(4)]
+                );
+            }
+            // Discordant pairs (McNemar): seeds where one source is right and the other not.
+            for a in 0..variants.len() {
+                for b in a + 1..variants.len() {
+                    let ab = (0..n).filter(|&i| hits[a][i] && !hits[b][i]).count();
+                    let ba = (0..n).filter(|&i| !hits[a][i] && hits[b][i]).count();
+                    eprintln!(
+                        "{} right and {} wrong: {ab}; the reverse: {ba}",
+                        variants[a].0, variants[b].0
+                    );
+                }
+            }
+        }
     }
 
     fn adis(test: &str, file: &str) -> Option<Vec<AxisInput>> {
