@@ -97,7 +97,8 @@ pub(crate) fn models_spec(
     // and it is several times faster.
     let covariance = match m.covariance {
         Some(RawCovariance::Bootstrap) => CovarianceSource::Bootstrap { replicates, seed },
-        _ => CovarianceSource::Intervals,
+        Some(RawCovariance::Analytic) => CovarianceSource::Analytic,
+        Some(RawCovariance::Intervals) | None => CovarianceSource::Intervals,
     };
     options.optimism = match m.optimism {
         Some(RawOptimism::Bootstrap) => OptimismMethod::Bootstrap { replicates, seed },

@@ -783,6 +783,17 @@ gnss_rate_hz = 1
         }
     }
 
+    /// The pipeline of a valid text.
+    fn parsed(text: &str) -> crate::config::Pipeline {
+        parse(
+            text,
+            "t.toml",
+            std::path::Path::new("."),
+            &Default::default(),
+        )
+        .unwrap()
+    }
+
     fn line_of(text: &str, needle: &str) -> usize {
         text.lines().position(|l| l.contains(needle)).unwrap() + 1
     }
@@ -792,14 +803,7 @@ gnss_rate_hz = 1
         let text = pipeline(
             "[filter.std]\nerrors = \"acf\"\n[filter.true]\nerrors = \"simulated\"\nturn_on_bias = { gyro = \"36 deg/h\", accel = \"1 mg\" }\n[outages]\nwindows_s = [[200, 260]]\nconvergence_s = 100",
         );
-        let p = parse(
-            &text,
-            "t.toml",
-            std::path::Path::new("."),
-            &Default::default(),
-        )
-        .unwrap();
-        let nav = p.navigation.unwrap();
+        let nav = parsed(&text).navigation.unwrap();
         assert_eq!(nav.drives.len(), 1);
         assert_eq!(nav.drives[0].unit, "a");
         // Filters in name order; 36 deg/h = 1e-2 deg/s = 1.745329e-4 rad/s, 1 mg = 9.80665e-3 m/s².
@@ -898,15 +902,8 @@ gnss_rate_hz = 1
             .and_then(|rest| rest.split("```toml\n").nth(1))
             .and_then(|rest| rest.split("```").next())
             .expect("the Table 2 snippet");
-        let text = pipeline(block);
-        let p = parse(
-            &text,
-            "t.toml",
-            std::path::Path::new("."),
-            &Default::default(),
-        )
-        .unwrap();
-        let filter = &p.navigation.unwrap().filters[0];
+        let nav = parsed(&pipeline(block)).navigation.unwrap();
+        let filter = &nav.filters[0];
         assert_eq!(filter.name, "table2");
         let FilterErrors::Explicit(models) = &filter.errors else {
             panic!("{:?}", filter.errors)

@@ -198,7 +198,8 @@ pub(crate) struct RawModels {
     pub adequacy_alpha: Option<Spanned<f64>>,
     /// The optimism of the WIC: `"asymptotic"` (default) or `"bootstrap"` (parametric).
     pub optimism: Option<RawOptimism>,
-    /// The WV covariance of the asymptotic optimism: `"intervals"` (default) or `"bootstrap"`.
+    /// The WV covariance of the asymptotic optimism: `"intervals"` (default), `"bootstrap"` or
+    /// `"analytic"`.
     pub covariance: Option<RawCovariance>,
     /// Replicates of the bootstraps (default 50).
     pub bootstrap_replicates: Option<Spanned<u32>>,
@@ -250,6 +251,7 @@ pub(crate) enum RawOptimism {
 pub(crate) enum RawCovariance {
     Intervals,
     Bootstrap,
+    Analytic,
 }
 
 /// `[analysis]`: the stochastic characterisation of every static log.

@@ -45,6 +45,7 @@ use crate::stochastic::allan::{
 };
 use crate::stochastic::distributions::chi2_quantile;
 use crate::stochastic::process::Process;
+use crate::stochastic::wavelet::maximise;
 
 /// How [`low_frequency_gm`] found its GM.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -82,33 +83,12 @@ pub struct LowFrequencyGm {
 pub fn gm_avar_peak(tau_c_s: f64, dt_s: f64) -> (f64, f64) {
     let gm = Process::gauss_markov(1.0 / tau_c_s, 1.0, dt_s);
     let value = |ln_t: f64| gm.implied_avar((ln_t.exp() / dt_s).max(1.0));
-    let (mut a, mut b) = (
+    let (ln_t, peak) = maximise(
         (0.5 * tau_c_s).max(dt_s).ln(),
         (8.0 * tau_c_s).max(dt_s).ln(),
+        value,
     );
-    let r = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
-    let (mut fc, mut fd) = (value(c), value(d));
-    for _ in 0..100 {
-        if fc > fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - r * (b - a);
-            fc = value(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + r * (b - a);
-            fd = value(d);
-        }
-        if b - a < 1e-12 {
-            break;
-        }
-    }
-    let ln_t = (a + b) / 2.0;
-    ((ln_t.exp()).max(dt_s), value(ln_t))
+    (ln_t.exp().max(dt_s), peak)
 }
 
 /// The GM whose catalogue AV peaks at `peak_tau_s` [s] with the value `avar` [u²], sampled at
@@ -212,30 +192,15 @@ fn significant_gm(av: &AllanVariance, points: &[&AllanPoint]) -> Option<(f64, f6
         .min_by(|&a, &b| objectives[a].total_cmp(&objectives[b]))
         .expect("non-empty grid");
     // Golden section between the best point's neighbours.
-    let (mut a, mut b) = (grid[best.saturating_sub(1)], grid[(best + 1).min(steps)]);
-    let r = (5f64.sqrt() - 1.0) / 2.0;
-    let f = |x: f64| fit_with(x).objective;
-    let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..40 {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - r * (b - a);
-            fc = f(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + r * (b - a);
-            fd = f(d);
-        }
-    }
-    let ln_tau_c = if objectives[best] < fc.min(fd) {
+    let (refined, minus_objective) = maximise(
+        grid[best.saturating_sub(1)],
+        grid[(best + 1).min(steps)],
+        |x| -fit_with(x).objective,
+    );
+    let ln_tau_c = if objectives[best] < -minus_objective {
         grid[best]
     } else {
-        (a + b) / 2.0
+        refined
     };
     let fit = fit_with(ln_tau_c);
     let sigma2 = fit.coefficients[3];
@@ -317,57 +282,48 @@ mod tests {
     }
 
     /// GM (τ_c 400 s, σ 7e-4 u) + white noise (σ 0.025 u per sample at 100 Hz, i.e.
-    /// N = 2.5e-3 u·√s), 4 h: the GM's lag-1 correlation 7.8e-4 lies below the ACF's
-    /// white-noise band 1.96/√N = 1.6e-3, so the ACF cannot see it; the AV bump sticks out
-    /// ≈ 20× above the white noise at T ≈ 760 s.
-    #[test]
-    fn recovers_a_gm_the_acf_cannot_see() {
+    /// N = 2.5e-3 u·√s) + `extra`, 4 h, 20 seeds: the GM's lag-1 correlation 7.8e-4 lies below
+    /// the ACF's white-noise band 1.96/√N = 1.6e-3, so the ACF cannot see it; the AV bump
+    /// sticks out ≈ 20× above the white noise at T ≈ 760 s. Returns how often the ACF was
+    /// blind and the ranges of τ̂/τ and σ̂/σ ([`ratios`]).
+    fn recovery(label: &str, extra: &[Process]) -> (usize, [f64; 6]) {
         let dt = 0.01;
         let (tau_c, sigma_gm) = (400.0, 7e-4);
-        let truth = [
+        let mut truth = vec![
             Process::gauss_markov(1.0 / tau_c, sigma_gm * sigma_gm, dt),
             Process::WhiteNoise {
                 sigma2: 0.025f64.powi(2),
             },
         ];
+        truth.extend_from_slice(extra);
         let seeds = 20;
         let (blind, gms) = estimates(&truth, 1_440_000, dt, seeds);
         let r = ratios(&gms, tau_c, sigma_gm);
         eprintln!(
-            "GM+WN: ACF blind in {blind}/{seeds}; τ̂/τ in [{:.3}, {:.3}] (geometric mean {:.3}), \
-             σ̂/σ in [{:.3}, {:.3}] (geometric mean {:.3})",
+            "{label}: ACF blind in {blind}/{seeds}; τ̂/τ in [{:.3}, {:.3}] (geometric mean \
+             {:.3}), σ̂/σ in [{:.3}, {:.3}] (geometric mean {:.3})",
             r[0], r[1], r[2], r[3], r[4], r[5]
         );
-        assert!(
-            blind * 2 > seeds as usize,
-            "the ACF saw the GM in most seeds"
-        );
+        (blind, r)
+    }
+
+    #[test]
+    fn recovers_a_gm_the_acf_cannot_see() {
+        let (blind, r) = recovery("GM+WN", &[]);
+        assert_eq!(blind, 20, "the ACF saw the GM");
         // Within a factor 2.5 in τ_c and 1.7 in σ on every seed (observed over 20 seeds:
         // τ̂/τ 0.44–1.55, geometric mean 0.78; σ̂/σ 0.62–1.41, geometric mean 0.92).
         assert!(r[0] > 0.4 && r[1] < 2.5, "{r:?}");
         assert!(r[3] > 0.6 && r[4] < 1.7, "{r:?}");
     }
 
-    /// The same GM next to a random walk of 20 u/h/√h-class strength (K = 5e-6 u/√s), whose
-    /// rise continues beyond the bump: the fit separates the two.
+    /// The same next to a random walk (K = 5e-6 u/√s) whose rise continues beyond the bump:
+    /// the fit separates the two.
     #[test]
     fn recovers_a_gm_next_to_a_random_walk() {
-        let dt = 0.01;
-        let (tau_c, sigma_gm) = (400.0, 7e-4);
-        let truth = [
-            Process::gauss_markov(1.0 / tau_c, sigma_gm * sigma_gm, dt),
-            Process::WhiteNoise {
-                sigma2: 0.025f64.powi(2),
-            },
-            Process::random_walk_from_coefficient(5e-6, dt),
-        ];
-        let seeds = 20;
-        let (blind, gms) = estimates(&truth, 1_440_000, dt, seeds);
-        let r = ratios(&gms, tau_c, sigma_gm);
-        eprintln!(
-            "GM+WN+RW: ACF blind in {blind}/{seeds}; τ̂/τ in [{:.3}, {:.3}] (geometric mean \
-             {:.3}), σ̂/σ in [{:.3}, {:.3}] (geometric mean {:.3})",
-            r[0], r[1], r[2], r[3], r[4], r[5]
+        let (_, r) = recovery(
+            "GM+WN+RW",
+            &[Process::random_walk_from_coefficient(5e-6, 0.01)],
         );
         // Observed over 20 seeds: τ̂/τ 0.53–1.89, geometric mean 0.86; σ̂/σ 0.70–1.52.
         assert!(r[0] > 0.4 && r[1] < 2.5, "{r:?}");

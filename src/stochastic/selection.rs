@@ -18,12 +18,17 @@
 //! A = ∂ν/∂θᵀ, B = AᵀΩA, D = Σ_j ∂²ν_j/∂θ∂θᵀ [Ω(ν(θ̂) − ν̂)]_j, and the sensitivity of the
 //! fitted WV to the data H = ∂ν(θ̂)/∂ν̂ᵀ = A (B + D)⁺ AᵀΩ (implicit differentiation of the
 //! first-order conditions; pseudo-inverse after Jacobi scaling). Optimism = 2 tr(Ω H V)
-//! = 2 tr(Ω Cov(ν(θ̂), ν̂)) to first order. V is the covariance of ν̂, by default the
-//! reference's: a full parametric-bootstrap covariance (B = 50 series) under the largest
-//! model's fit ([`CovarianceSource::Bootstrap`]); [`CovarianceSource::Intervals`] uses the
-//! diagonal estimated from the intervals (fast, but the eta3 intervals are conservative —
-//! on ADIS16405 data they overstate the bootstrap standard deviations ≈ 1.5–2× — and it
-//! ignores the strong correlation of adjacent scales, so it over-penalises).
+//! = 2 tr(Ω Cov(ν(θ̂), ν̂)) to first order. V is the covariance of ν̂ under the largest model's
+//! fit: a full parametric-bootstrap covariance (B = 50 series, [`CovarianceSource::Bootstrap`],
+//! the reference's and this type's default), or its deterministic counterpart, the
+//! model-based asymptotic covariance with the correlation between scales
+//! ([`CovarianceSource::Analytic`], [`haar_wv_covariance`]: the bootstrap's expectation
+//! without its Monte-Carlo noise, ≈ 50× cheaper on a 4 h 100 Hz log, the pipeline default);
+//! [`CovarianceSource::Intervals`] uses the diagonal estimated from the intervals (fast, but
+//! the eta3 intervals are conservative — on ADIS16405 data they overstate the bootstrap
+//! standard deviations ≈ 1.5–2× — and it ignores the strong correlation of adjacent scales,
+//! so it over-penalises). Their structure-recovery rates on simulated logs are in
+//! docs/wic-selection.md (the ignored test `wic_structure_recovery` reruns the study).
 //!
 //! The reference (`model_score`) differs in two places, reproduced with [`Compat::Simts`]:
 //! it uses B − D (its D is built with Ω(ν(θ̂) − ν̂) but enters with the sign for

@@ -781,7 +781,7 @@ fn median_scale_start(u: &[f64]) -> f64 {
 
 /// Golden-section search for the maximum of a unimodal `f` on [`lo`, `hi`]; returns
 /// (argmax, max).
-fn maximise(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
+pub(crate) fn maximise(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
     let inv_phi = (5f64.sqrt() - 1.0) / 2.0;
     let mut x1 = hi - inv_phi * (hi - lo);
     let mut x2 = lo + inv_phi * (hi - lo);
