@@ -9,9 +9,12 @@
 //! - [`acf`]: autocorrelation and the first-order Gauss–Markov fit;
 //! - [`allan`]: Allan variance with confidence intervals and the noise-term readings;
 //! - [`wavelet`]: classical and robust Haar wavelet variance with confidence intervals;
+//! - [`wv_covariance`]: the model-based covariance of the Haar WV estimates (for the WIC);
 //! - [`contamination`]: the robust-versus-classical contamination test;
 //! - [`gmwm`]: the generalised method of wavelet moments;
 //! - [`selection`]: the Wavelet Information Criterion and the ranking of a model set;
+//! - [`low_frequency_gm`]: a first-order GM from the Allan variance where the ACF sees none;
+//! - [`summary_stats`]: percentiles, paired bootstrap ratios, Wilson intervals, ANEES bands;
 //! - [`distributions`]: the normal and chi-square quantiles the intervals need.
 
 pub mod acf;
@@ -19,8 +22,11 @@ pub mod allan;
 pub mod contamination;
 pub mod distributions;
 pub mod gmwm;
+pub mod low_frequency_gm;
 pub mod model;
 pub mod physical_model;
 pub mod process;
 pub mod selection;
+pub mod summary_stats;
 pub mod wavelet;
+pub mod wv_covariance;

@@ -97,6 +97,7 @@ pub(super) fn start(
                 vel_sd_ned_m_s: [0.1; 3],
                 att_sd_rpy_rad: nav.attitude_sd_rad,
                 sensor_estimates: None,
+                coupling: None,
             },
             first,
             report: StartReport {
@@ -198,6 +199,7 @@ pub(super) fn start(
             vel_sd_ned_m_s: [vel_sd; 3],
             att_sd_rpy_rad: nav.attitude_sd_rad,
             sensor_estimates: None,
+            coupling: None,
         },
         first,
         report: StartReport {
