@@ -18,7 +18,10 @@ fn driftlab() -> PathBuf {
         .and_then(Path::parent)
         .expect("target/release")
         .join("driftlab");
-    assert!(bin.is_file(), "build the binary first: cargo build --release --locked");
+    assert!(
+        bin.is_file(),
+        "build the binary first: cargo build --release --locked"
+    );
     bin
 }
 
@@ -50,11 +53,7 @@ fn cold_run(dir: &Path, executor: &str, n: usize) -> f64 {
         .output()
         .expect("driftlab runs");
     let wall = start.elapsed().as_secs_f64();
-    assert!(
-        o.status.success(),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(cache);
     wall
 }
@@ -65,14 +64,30 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    if Command::new("sinfo").arg("-h").output().map_or(true, |o| !o.status.success()) {
+    if Command::new("sinfo")
+        .arg("-h")
+        .output()
+        .map_or(true, |o| !o.status.success())
+    {
         println!("skipping the cluster benchmark: no Slurm cluster answers (`sinfo` fails)");
         return;
     }
     let runs = 3;
     for (label, units, duration_s, models, stages) in [
-        ("one-unit chain (3 stages)", 1, 600, "models = [\"WN\", \"GM+WN\"]", 3.0),
-        ("16-unit fleet, paper-44 (49 stages)", 16, 3600, "set = \"paper-44\"", 49.0),
+        (
+            "one-unit chain (3 stages)",
+            1,
+            600,
+            "models = [\"WN\", \"GM+WN\"]",
+            3.0,
+        ),
+        (
+            "16-unit fleet, paper-44 (49 stages)",
+            16,
+            3600,
+            "set = \"paper-44\"",
+            49.0,
+        ),
     ] {
         let dir = tempfile::tempdir().unwrap();
         pipeline(dir.path(), units, duration_s, models);

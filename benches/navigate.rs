@@ -6,7 +6,7 @@
 //! Targets (issue 6): < 2 s, < 0.7 s, < 0.5 s. Medians of several runs (shared machine).
 //! Run: `cargo bench --locked --bench navigate`.
 
-use driftlab::config::pipeline::{DriveSource, FilterErrors, FilterSpec};
+use driftlab::config::pipeline::{DriveSource, FilterErrors, FilterSpec, StartSpec};
 use driftlab::nav::earth::Geodetic;
 use driftlab::nav::ekf::{EkfConfig, Initialisation, run};
 use driftlab::nav::error_model::{CHANNELS, ErrorModel, LayoutOptions, first_order_approximation};
@@ -167,7 +167,8 @@ fn drive0708() {
         })
         .collect();
     time("drive0708, 39 states, whole stage", 7, || {
-        let start = prepare(&data, &unit.nav, &windows).expect("start");
+        let start =
+            prepare(&data, &unit.nav, &windows, StartSpec::default_for(false), 0).expect("start");
         let input = FilterInput {
             init: &start.init,
             increments: &start.increments,

@@ -30,7 +30,7 @@ impl<'de> Visitor<'de> for FloatsVisitor {
     }
 
     fn visit_bytes<E: de::Error>(self, b: &[u8]) -> Result<Vec<f64>, E> {
-        if b.len() % 8 != 0 {
+        if !b.len().is_multiple_of(8) {
             return Err(E::invalid_length(b.len(), &self));
         }
         Ok(b.chunks_exact(8)

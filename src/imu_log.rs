@@ -153,6 +153,32 @@ impl ImuLog {
         self.channels.iter().find(|c| c.id == id)
     }
 
+    /// Samples `range` of every channel, with their time stamps.
+    ///
+    /// # Panics
+    /// If `range` goes beyond the log.
+    pub fn segment(&self, range: std::ops::Range<usize>) -> ImuLog {
+        let time = match &self.time {
+            Timebase::Uniform { t0_s, dt_s } => Timebase::Uniform {
+                t0_s: t0_s + range.start as f64 * dt_s,
+                dt_s: *dt_s,
+            },
+            Timebase::Stamped(t) => Timebase::Stamped(t[range.clone()].to_vec()),
+        };
+        ImuLog {
+            time,
+            dt_s: self.dt_s,
+            channels: self
+                .channels
+                .iter()
+                .map(|c| Channel {
+                    id: c.id,
+                    values: c.values[range.clone()].to_vec(),
+                })
+                .collect(),
+        }
+    }
+
     /// Duration covered by the samples [s].
     pub fn duration_s(&self) -> f64 {
         match &self.time {

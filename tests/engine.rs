@@ -564,3 +564,49 @@ fn status_explain_and_dag_print_what_they_printed_before() {
         out(&["explain", "p.toml", "select/sim-mems"])
     );
 }
+
+#[test]
+fn a_study_is_the_same_for_any_jobs_and_a_new_realisation_count_reruns_only_the_study() {
+    // nav-sim with a small study: 1 and 2 jobs give byte-identical study tables (the
+    // realisations run in parallel, each on its own seed); then a new realisation count
+    // re-runs the study and the report and nothing else.
+    let (dir, file) = workspace(&repo().join("pipelines/nav-sim.toml"));
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text.push_str("\n[study]\nrealisations = 4\nseed = 300\n");
+    std::fs::write(&file, &text).unwrap();
+    let mut tables = Vec::new();
+    for jobs in ["1", "2"] {
+        let cache = tempfile::tempdir().unwrap();
+        let out = format!("out{jobs}");
+        let (ran_ids, _) = run_ok(
+            dir.path(),
+            cache.path(),
+            &["run", "p.toml", "-o", &out, "--jobs", jobs],
+        );
+        assert!(ran_ids.contains(&"study/mems".to_owned()), "{ran_ids:?}");
+        let nav = dir.path().join(&out).join("mems/navigation");
+        tables.push(
+            [
+                "study.csv",
+                "paired.csv",
+                "consistency.csv",
+                "realisations.csv",
+            ]
+            .map(|f| std::fs::read(nav.join(f)).unwrap()),
+        );
+    }
+    assert!(
+        tables[0] == tables[1],
+        "study tables differ between --jobs 1 and 2"
+    );
+    let cache = tempfile::tempdir().unwrap();
+    run_ok(dir.path(), cache.path(), &["run", "p.toml", "-o", "out"]);
+    std::fs::write(&file, text.replace("realisations = 4", "realisations = 5")).unwrap();
+    let (ran_ids, [_, cached, failed, _]) =
+        run_ok(dir.path(), cache.path(), &["run", "p.toml", "-o", "out"]);
+    assert_eq!(ran_ids, ["report", "study/mems"]);
+    assert_eq!(failed, 0);
+    assert!(cached >= 5, "{cached} cached");
+    let rows = std::fs::read_to_string(dir.path().join("out/mems/navigation/study.csv")).unwrap();
+    assert!(rows.lines().nth(1).unwrap().contains(",5,"), "{rows}");
+}

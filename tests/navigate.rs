@@ -2,11 +2,12 @@
 //! with a truth (NaveGo) and with an RTK reference (drive0708), and a diverging filter.
 
 use crate::support::{
-    csv_col as col, csv_rows as csv, driftlab, repo, run_pipeline, shared_data, texts,
+    csv_col as col, csv_rows as csv, driftlab, repo, run_pipeline, run_pipeline_with, shared_data,
+    texts,
 };
 
 #[test]
-fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_outages() {
+fn nav_sim_writes_table_6_the_solutions_and_the_drift_curves_of_both_variants() {
     let (s, out) = run_pipeline("nav-sim.toml");
     let dir = out.path().join("mems/navigation");
     for (variant, states) in [("standard", 15), ("extended", 39)] {
@@ -35,10 +36,9 @@ fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_ou
             // gyros' GM terms are too weak against their white noise for the ACF).
             let notes = v["notes"].as_array().unwrap();
             assert!(
-                notes.iter().any(|n| n
-                    .as_str()
-                    .unwrap()
-                    .contains("random-constant bias of the sample σ")),
+                notes
+                    .iter()
+                    .any(|n| n.as_str().unwrap().contains("the first-order GM from")),
                 "{notes:?}"
             );
         }
@@ -89,21 +89,98 @@ fn the_extended_filter_with_the_true_model_beats_the_standard_one_on_the_same_ou
     );
     // Three outages, RMS, mean, max and % of distance.
     assert_eq!(table.len(), 1 + 3 + 4);
-    let ext = col(&table[..4], "extended_max_horizontal_m");
-    let std = col(&table[..4], "standard_max_horizontal_m");
-    eprintln!("max horizontal error per outage: extended {ext:?} m, standard {std:?} m");
-    // The true model (with turn-on bias states) drifts less than one ACF GM per sensor, on
-    // every outage and in RMS.
-    for (e, s) in ext.iter().zip(&std) {
-        assert!(e.is_finite() && e < s, "extended {e} m vs standard {s} m");
+    // One seed compares nothing (the study below does); the table is finite and its RMS row
+    // is the RMS of the three maxima.
+    for name in ["extended_max_horizontal_m", "standard_max_horizontal_m"] {
+        let m = col(&table[..4], name);
+        let rms = col(&[table[0].clone(), table[4].clone()], name)[0];
+        let expect = (m.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+        assert!(
+            (rms - expect).abs() <= 1e-2 * expect,
+            "{name}: {rms} vs {expect}"
+        );
     }
-    let rms = |r: &Vec<String>| (r[4].parse::<f64>().unwrap(), r[5].parse::<f64>().unwrap());
-    assert_eq!(table[4][0], "rms");
-    let (e, s) = rms(&table[4]);
-    assert!(e < s, "RMS extended {e} m vs standard {s} m");
     let text = std::fs::read_to_string(out.path().join("summary.txt")).unwrap();
     assert!(text.contains("navigation: drive `mems`"), "{text}");
     assert!(out.path().join("navigation.json").is_file());
+}
+
+#[test]
+fn over_realisations_the_true_model_filter_is_consistent_and_beats_the_standard_one() {
+    // nav-sim's two filters on N = 20 realisations of the drive (new IMU error paths and GNSS
+    // noise each): the filter built from the true model (plus turn-on bias states) must be
+    // consistent — position ANEES over the outage epochs inside its 95 % χ² band for
+    // 20 × 3 dof — and its mean RMS of the per-outage maxima below the standard filter's
+    // with the whole 95 % bootstrap interval of the ratio below 1.
+    let (s, out) = run_pipeline_with("nav-sim.toml", &["study.realisations=20", "study.seed=500"]);
+    let study = &s["studies"][0];
+    assert_eq!(study["realisations"], 20);
+    let consistency = study["consistency"].as_array().unwrap();
+    let extended = consistency
+        .iter()
+        .find(|c| c["variant"] == "extended")
+        .unwrap();
+    let (a, lo, hi) = (
+        extended["anees"]["overall"].as_f64().unwrap(),
+        extended["anees"]["band"][0].as_f64().unwrap(),
+        extended["anees"]["band"][1].as_f64().unwrap(),
+    );
+    eprintln!("extended: ANEES {a:.2}, band [{lo:.2}, {hi:.2}]");
+    assert!((lo..=hi).contains(&a), "ANEES {a} outside [{lo}, {hi}]");
+    let pair = study["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["outage"] == "all")
+        .unwrap();
+    assert_eq!(
+        (pair["variant_a"].as_str(), pair["variant_b"].as_str()),
+        (Some("extended"), Some("standard"))
+    );
+    let c = &pair["comparison"];
+    let (r, r_lo, r_hi) = (
+        c["ratio_of_means"].as_f64().unwrap(),
+        c["ratio_ci_low"].as_f64().unwrap(),
+        c["ratio_ci_high"].as_f64().unwrap(),
+    );
+    eprintln!(
+        "extended/standard mean RMS ratio {r:.3} [{r_lo:.3}, {r_hi:.3}] over 20 realisations"
+    );
+    assert!(r_lo <= r && r <= r_hi && r_hi < 1.0, "{r} [{r_lo}, {r_hi}]");
+    // The tables and the report's Table 6 over the realisations.
+    let rows = csv(&out.path().join("mems/navigation/study.csv"));
+    assert_eq!(
+        rows.len(),
+        1 + 4 * 2,
+        "three outages and the RMS, two variants"
+    );
+    for row in &rows[1..] {
+        let [mean, median, p05, p95] = [3, 4, 5, 6].map(|i| row[i].parse::<f64>().unwrap());
+        assert!(
+            p05 <= median && median <= p95 && p05 <= mean && mean <= p95,
+            "{row:?}"
+        );
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("report.json")).unwrap())
+            .unwrap();
+    let captions: Vec<&str> = report["sections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["blocks"].as_array().unwrap())
+        .filter_map(|b| b["caption"].as_str())
+        .collect();
+    assert!(
+        captions.iter().any(|c| c.contains("over 20 realisations")),
+        "{captions:?}"
+    );
+    assert!(
+        captions
+            .iter()
+            .any(|c| c.contains("one realisation of the simulated drive")),
+        "{captions:?}"
+    );
 }
 
 #[test]

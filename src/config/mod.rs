@@ -15,6 +15,7 @@ pub mod pipeline;
 mod report;
 mod schema;
 mod simulate;
+mod study;
 pub mod units;
 mod validate;
 mod wv_input;

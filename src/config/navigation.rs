@@ -12,7 +12,8 @@ use toml::Spanned;
 
 use crate::config::pipeline::{
     DriveSource, DriveSpec, EXPLICIT_DT_S, FilterErrors, FilterSpec, ImuSource, InitialState,
-    NavigationSpec, NoCorrelationPolicy, OutagePlan, SimulatedDrive, UnitNavSpec, UnitSpec,
+    NavigationSpec, NoCorrelationPolicy, OutagePlan, SimulatedDrive, StartAttitude, StartSpec,
+    UnitNavSpec, UnitSpec,
 };
 use crate::config::schema::{
     RawFilter, RawOutages, RawScaleFactor, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
@@ -53,6 +54,56 @@ pub(crate) struct RawNavigation {
     pub trajectory: Option<Spanned<RawTrajectory>>,
     pub filters: BTreeMap<String, Spanned<RawFilter>>,
     pub outages: Option<Spanned<RawOutages>>,
+}
+
+/// Validate `start = { attitude, gyro_bias }` (a key not given keeps the default of a
+/// recorded drive for `attitude = "level"`, of a simulated one for `"truth"`).
+fn start_spec(v: &mut Validator, raw: crate::config::schema::RawStart) -> Option<StartSpec> {
+    let attitude = match raw
+        .attitude
+        .as_ref()
+        .map(|a| (a.get_ref().as_str(), a.span()))
+    {
+        None | Some(("level", _)) => StartAttitude::Level,
+        Some(("truth", _)) => StartAttitude::Truth,
+        Some((other, span)) => {
+            v.report(
+                span,
+                format!("unknown start attitude `{other}`"),
+                Some(suggestion(other, &["level", "truth"])),
+            );
+            return None;
+        }
+    };
+    let remove_rest_gyro_bias = match raw
+        .gyro_bias
+        .as_ref()
+        .map(|g| (g.get_ref().as_str(), g.span()))
+    {
+        None => attitude == StartAttitude::Level,
+        Some(("rest", _)) => true,
+        Some(("none", _)) => false,
+        Some((other, span)) => {
+            v.report(
+                span,
+                format!("unknown gyro bias treatment `{other}`"),
+                Some(suggestion(other, &["rest", "none"])),
+            );
+            return None;
+        }
+    };
+    Some(StartSpec {
+        attitude,
+        remove_rest_gyro_bias,
+    })
+}
+
+/// "did you mean …?" among `allowed`, else the list.
+fn suggestion(value: &str, allowed: &[&str]) -> String {
+    match suggest(value, allowed) {
+        Some(s) => format!("did you mean `{s}`?"),
+        None => format!("use one of: {}", allowed.join(", ")),
+    }
 }
 
 /// Validate `[unit.nav]` (defaults when absent).
@@ -100,6 +151,9 @@ pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> U
                 None,
             );
         }
+    }
+    if let Some(s) = n.start {
+        spec.start = start_spec(v, s.into_inner());
     }
     if let Some(i) = n.initial {
         let i = i.into_inner();
@@ -476,25 +530,25 @@ fn filter(
         );
     }
     let no_correlation = match &f.no_correlation {
-        None => NoCorrelationPolicy::Constant,
+        None => NoCorrelationPolicy::Allan,
         Some(p) if kind != "acf" => {
             v.report(
                 p.span(),
                 "`no_correlation` applies to `errors = \"acf\"` only",
                 None,
             );
-            NoCorrelationPolicy::Constant
+            NoCorrelationPolicy::Allan
         }
         Some(p) => match p.get_ref().as_str() {
-            "constant" => NoCorrelationPolicy::Constant,
+            "allan" => NoCorrelationPolicy::Allan,
             "tentative" => NoCorrelationPolicy::Tentative,
             other => {
                 v.report(
                     p.span(),
                     format!("unknown `no_correlation` policy `{other}`"),
-                    Some("use `constant` (random constant with the sample σ) or `tentative` (the refused fit)".into()),
+                    Some("use `allan` (a first-order GM from the Allan variance) or `tentative` (the refused ACF fit)".into()),
                 );
-                NoCorrelationPolicy::Constant
+                NoCorrelationPolicy::Allan
             }
         },
     };

@@ -58,6 +58,22 @@ pub struct Pipeline {
     pub report: Option<ReportSpec>,
     /// `[executor.slurm]` (defaults when absent).
     pub slurm: SlurmSpec,
+    /// `[study]`: `None`, no Monte-Carlo navigation study.
+    pub study: Option<StudySpec>,
+}
+
+/// The Monte-Carlo navigation study (`[study]`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StudySpec {
+    /// Number of realisations N (≥ 2).
+    pub realisations: u32,
+    /// Realisation r simulates the drive with seed `seed + r`.
+    pub seed: u64,
+    /// Half-width of the uniform jitter of each outage start per realisation [s].
+    pub outage_jitter_s: f64,
+    /// Level of the bootstrap intervals and the ANEES band.
+    pub confidence: f64,
+    pub bootstrap_resamples: u32,
 }
 
 /// What one stage job of a cluster run may use: cores, memory and wall time.
@@ -383,6 +399,48 @@ pub struct UnitNavSpec {
     pub moving_speed_m_s: f64,
     /// An explicit start; `None`: the automatic initialisation.
     pub initial: Option<InitialState>,
+    /// The start procedure; `None`: the default of the drive's kind
+    /// ([`StartSpec::default_for`]).
+    pub start: Option<StartSpec>,
+}
+
+/// How a drive's filters start, the same for every variant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct StartSpec {
+    pub attitude: StartAttitude,
+    /// Remove the rest-mean gyro bias (less the Earth rate) from the increments.
+    pub remove_rest_gyro_bias: bool,
+}
+
+/// Where the initial attitude comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum StartAttitude {
+    /// Roll and pitch levelled over the rest at the start (heading from the GNSS velocity);
+    /// the filter's P0 carries the tilt–accelerometer-error correlation levelling creates.
+    Level,
+    /// The reference's (a simulated drive's truth) attitude, position and velocity at the
+    /// start, perturbed by their stated σ (seeded): the sensor errors stay in the data and
+    /// P0 describes the start exactly.
+    Truth,
+}
+
+impl StartSpec {
+    /// The default: a simulated drive starts from its perturbed truth with no bias removal,
+    /// so the errors under study stay in the data; a recorded drive levels at rest and
+    /// removes the rest-mean gyro bias (its only source of a gyro bias estimate).
+    pub fn default_for(simulated: bool) -> Self {
+        if simulated {
+            StartSpec {
+                attitude: StartAttitude::Truth,
+                remove_rest_gyro_bias: false,
+            }
+        } else {
+            StartSpec {
+                attitude: StartAttitude::Level,
+                remove_rest_gyro_bias: true,
+            }
+        }
+    }
 }
 
 impl Default for UnitNavSpec {
@@ -396,6 +454,7 @@ impl Default for UnitNavSpec {
             attitude_sd_rad: [1f64.to_radians(), 1f64.to_radians(), 3f64.to_radians()],
             moving_speed_m_s: 1.0,
             initial: None,
+            start: None,
         }
     }
 }
@@ -416,10 +475,12 @@ pub const EXPLICIT_DT_S: f64 = 1.0;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NoCorrelationPolicy {
-    /// A random-constant bias with the channel's sample σ (one state, no driving noise) and
-    /// white noise of the sample variance.
-    Constant,
-    /// The refused (insignificant) GM fit when there is one, else as `Constant`.
+    /// The low-frequency first-order GM of the channel's Allan variance
+    /// ([`crate::stochastic::low_frequency_gm`]: a fit of the AV, else the bias-instability
+    /// reading), with white noise of the sample variance; white noise only when the AV shows
+    /// neither. Never a bias of the per-sample σ (white-noise dominated).
+    Allan,
+    /// The refused (insignificant) ACF GM fit when there is one, else as `Allan`.
     Tentative,
 }
 

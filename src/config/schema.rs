@@ -28,6 +28,23 @@ pub(crate) struct RawPipeline {
     pub report: Option<Spanned<RawReport>>,
     /// `[executor.slurm]`: how `--executor slurm` submits the stage jobs.
     pub executor: Option<Spanned<RawExecutor>>,
+    /// `[study]`: the Monte-Carlo navigation study over realisations of the simulated drive.
+    pub study: Option<Spanned<RawStudy>>,
+}
+
+/// `[study]`: every filter variant on N realisations of each simulated drive.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStudy {
+    pub realisations: Spanned<u32>,
+    /// Realisation r simulates with seed `seed + r` (default: the trajectory's seed).
+    pub seed: Option<u64>,
+    /// Each outage start moved by a uniform draw in ±this per realisation [s] (default 0).
+    pub outage_jitter_s: Option<Spanned<f64>>,
+    /// Level of the intervals (default 0.95).
+    pub confidence: Option<Spanned<f64>>,
+    /// Bootstrap resamples of the paired ratios (default 2000).
+    pub bootstrap_resamples: Option<Spanned<u32>>,
 }
 
 /// `[executor]`: settings of the executors other than the local one.
@@ -106,6 +123,19 @@ pub(crate) struct RawUnitNav {
     pub moving_speed_m_s: Option<Spanned<f64>>,
     /// An explicit start instead of the automatic one.
     pub initial: Option<Spanned<RawInitial>>,
+    /// The start procedure: `{ attitude = "level" | "truth", gyro_bias = "rest" | "none" }`.
+    pub start: Option<Spanned<RawStart>>,
+}
+
+/// `start = { attitude = "level", gyro_bias = "rest" }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStart {
+    /// `"level"` (roll and pitch levelled at rest) or `"truth"` (a simulated drive's true
+    /// attitude perturbed by `attitude_sd_deg`).
+    pub attitude: Option<Spanned<String>>,
+    /// `"rest"` (the rest-mean gyro bias removed before filtering) or `"none"`.
+    pub gyro_bias: Option<Spanned<String>>,
 }
 
 /// `initial = { time_s, position = [lat deg, lon deg, h m], velocity_ned_m_s, rpy_deg }`.

@@ -226,6 +226,9 @@ impl Validator {
             .and_then(|e| e.into_inner().slurm)
             .map(|s| crate::config::executor::slurm_spec(self, s))
             .unwrap_or_default();
+        let study = raw
+            .study
+            .and_then(|s| crate::config::study::study_spec(self, s, navigation.as_ref()));
         Some(Pipeline {
             source_name: String::new(),
             source_blake3: String::new(),
@@ -241,6 +244,7 @@ impl Validator {
             navigation,
             report,
             slurm,
+            study,
         })
     }
 

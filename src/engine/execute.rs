@@ -300,6 +300,9 @@ pub fn run<C: Catalogue>(
     })
 }
 
+/// A stage of a batch as it finished: its index in the plan and its wall time [s] or failure.
+type Done<E> = (usize, Result<f64, Failure<E>>);
+
 /// The local executor: the stages to run, depth by depth, those of one depth in parallel on
 /// a pool of `--jobs` threads.
 struct Local<'a, 'r, I> {
@@ -356,13 +359,13 @@ impl<I: Id> Local<'_, '_, I> {
                     batch.push(i);
                 }
             }
-            let done: Vec<(usize, Result<f64, Failure<C::Error>>)> = pool.install(|| {
+            let done: Vec<Done<C::Error>> = pool.install(|| {
                 batch
                     .par_iter()
                     .map(|&i| {
                         let running = progress.start(&ids[i]);
                         let t = Instant::now();
-                        let r = C::run(&ctx, &plan.stages[i].id)
+                        let r = C::run(ctx, &plan.stages[i].id)
                             .map_err(Failure::Stage)
                             .and_then(|out| {
                                 let wall = t.elapsed().as_secs_f64();

@@ -27,7 +27,7 @@ use crate::config::Pipeline;
 pub use cluster::{ClusterOptions, Resources};
 pub use execute::{Executor, Failure, RunOptions, RunOutcome, run};
 pub use inspect::{StageStatus, State, dag, explain, gc, status, status_text};
-pub use outputs::{Ctx, OutputError, Outputs, ResultError};
+pub use outputs::{Ctx, Named, OutputError, Outputs, ResultError};
 pub use plan::{Plan, Planner, Stage};
 
 /// What the engine needs of a stage id: a text form (`select/imu1`) for the lock file, the
@@ -64,9 +64,7 @@ pub trait Catalogue {
     ///
     /// # Errors
     /// A result that cannot be read.
-    fn summary(
-        ctx: &Ctx<'_, Self::Id>,
-    ) -> Result<(Self::Summary, Vec<(String, Vec<u8>)>), Self::Error>;
+    fn summary(ctx: &Ctx<'_, Self::Id>) -> Result<(Self::Summary, Named), Self::Error>;
 }
 
 /// Where a pipeline's cache and lock file live.

@@ -27,6 +27,9 @@ const DATA: &str = "data/";
 const FILES: &str = "files/";
 
 /// What one stage instance produced.
+/// Named byte strings: (name or path relative to the output folder with `/`, bytes).
+pub type Named = Vec<(String, Vec<u8>)>;
+
 #[derive(Debug, Default)]
 pub struct Outputs {
     /// The typed result, as CBOR (which keeps every f64 bit for bit, NaN and infinities
@@ -35,9 +38,9 @@ pub struct Outputs {
     /// Its part of `summary.txt`.
     pub text: String,
     /// Named values later stages read besides the result (e.g. an ingested log), as CBOR.
-    pub data: Vec<(String, Vec<u8>)>,
+    pub data: Named,
     /// Files under the output folder: relative path (with `/`) → bytes.
-    pub files: Vec<(String, Vec<u8>)>,
+    pub files: Named,
 }
 
 impl Outputs {

@@ -9,14 +9,16 @@ use std::ops::Range;
 use crate::report::figures::figure;
 use crate::report::model::{Block, Cell, Column, Figure, Section, Table};
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
+use crate::report::study_section;
 use crate::stages::navigate::{DriveSummary, SUMMARY_STATS, VariantSummary};
+use crate::stages::study::StudySummary;
 
 /// Palette index of the reference track (black) and of its outage stretches (orange).
 const REFERENCE_COLOUR: usize = 6;
 const OUTAGE_COLOUR: usize = 5;
 
-/// The section of every drive.
-pub fn section(drives: &[DriveSummary]) -> Result<Section, PlotError> {
+/// The section of every drive, with its Monte-Carlo study when there is one.
+pub fn section(drives: &[DriveSummary], studies: &[StudySummary]) -> Result<Section, PlotError> {
     let mut blocks = Vec::new();
     for d in drives {
         blocks.push(Block::Heading {
@@ -27,7 +29,11 @@ pub fn section(drives: &[DriveSummary]) -> Result<Section, PlotError> {
                 text: format!("`{}`: {} states, {}.", v.name, v.states, v.origin),
             });
         }
-        blocks.push(Block::Table(table6(d)));
+        let study = studies.iter().find(|s| s.drive == d.drive);
+        blocks.push(Block::Table(table6(d, study.map(|s| s.realisations))));
+        if let Some(s) = study {
+            blocks.extend(study_section::blocks(s)?);
+        }
         if !d.track.time_s.is_empty() {
             blocks.push(Block::Figure(trajectory_figure(d)?));
         }
@@ -43,8 +49,10 @@ pub fn section(drives: &[DriveSummary]) -> Result<Section, PlotError> {
     })
 }
 
-/// Table 6: one row per outage, then RMS, mean and max of the maxima and % of distance.
-fn table6(d: &DriveSummary) -> Table {
+/// Table 6: one row per outage, then RMS, mean and max of the maxima and % of distance. A
+/// simulated drive's table is one realisation (the drive's seed); `study` is the number of
+/// realisations of its study, if it has one.
+fn table6(d: &DriveSummary, study: Option<usize>) -> Table {
     let mut columns = vec![
         Column::text("outage"),
         Column::num("start", "s"),
@@ -52,10 +60,18 @@ fn table6(d: &DriveSummary) -> Table {
         Column::num("distance", "m"),
     ];
     columns.extend(d.variants.iter().map(|v| Column::num(&v.name, "m")));
+    let realisation = match study {
+        _ if !d.source.starts_with("simulated") => String::new(),
+        Some(n) => format!(
+            " This is one realisation of the simulated drive (its seed); the study below repeats it {n} times."
+        ),
+        None => " This is one realisation of the simulated drive (its seed): one draw of the IMU errors and GNSS noise, not a comparison of the variants (`[study]` repeats it)."
+            .to_owned(),
+    };
     let mut t = Table::new(
         format!("{}-outages", d.drive),
         format!(
-            "Maximum horizontal position error during each GNSS outage of drive `{}`, per filter variant (the paper's Table 6); then the RMS, mean and maximum of those maxima and their sum as a share of the distance travelled [%].",
+            "Maximum horizontal position error during each GNSS outage of drive `{}`, per filter variant (the paper's Table 6); then the RMS, mean and maximum of those maxima and their sum as a share of the distance travelled [%].{realisation}",
             d.drive
         ),
         columns,

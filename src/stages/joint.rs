@@ -31,7 +31,7 @@ pub(super) const RESOURCES: Resources = Resources {
 pub(super) const DIR: &str = "across-units";
 
 /// The units of `[models] joint` that have a GMWM input, in their order.
-pub(super) fn joint_units<'a>(p: &'a crate::config::Pipeline) -> Vec<&'a str> {
+pub(super) fn joint_units(p: &crate::config::Pipeline) -> Vec<&str> {
     let Some(models) = &p.models else {
         return Vec::new();
     };

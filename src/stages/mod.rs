@@ -195,6 +195,8 @@ catalogue! {
     Drive { drive: String } => drive,
     /// One filter variant on one drive, evaluated over the outages.
     Navigate { drive: String, filter: String } => navigate,
+    /// Every filter variant on N realisations of a simulated drive (`[study]`).
+    Study { drive: String } => study,
     /// The HTML/PDF report and its tables.
     Report {} => report,
 }
@@ -266,7 +268,7 @@ impl Catalogue for Stages {
         id.execute(ctx)
     }
 
-    fn summary(ctx: &Ctx<'_>) -> Result<(RunSummary, Vec<(String, Vec<u8>)>), StageError> {
+    fn summary(ctx: &Ctx<'_>) -> Result<(RunSummary, engine::Named), StageError> {
         let s = summary::summary(ctx)?;
         let files = summary::files(&s);
         Ok((s, files))

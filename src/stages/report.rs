@@ -104,7 +104,8 @@ pub(super) fn run(ctx: &Ctx<'_>) -> Result<Outputs, StageError> {
     let more = if drives.is_empty() {
         Vec::new()
     } else {
-        vec![outage_section(&drives).map_err(|e| report_failed(&e))?]
+        let studies = super::study::studies(ctx)?;
+        vec![outage_section(&drives, &studies).map_err(|e| report_failed(&e))?]
     };
     let versions = Kind::ALL
         .iter()

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::ingest::ImuSourceSummary;
 use super::navigate::{DriveSummary, comparison_table, drives};
+use super::study::{StudySummary, studies};
 use super::{Ctx, Kind, Role, StageError, StageId};
 use crate::config::Pipeline;
 use crate::io::position::PositionReport;
@@ -44,6 +45,9 @@ pub struct RunSummary {
     pub units: Vec<UnitSummary>,
     /// Every drive with every filter variant, when the pipeline navigates.
     pub navigation: Option<Vec<DriveSummary>>,
+    /// The Monte-Carlo navigation study of each simulated drive (`[study]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub studies: Vec<StudySummary>,
     /// Human-readable rendering (also written as `summary.txt`).
     #[serde(skip)]
     pub text: String,
@@ -109,6 +113,7 @@ pub(super) fn summary(ctx: &Ctx<'_>) -> Result<RunSummary, StageError> {
         navigate_stage_version: Kind::Navigate.version(),
         units,
         navigation,
+        studies: studies(ctx)?,
         text: String::new(),
     };
     let across = ctx.text(&StageId::Compare {})?.unwrap_or_default();
@@ -117,7 +122,7 @@ pub(super) fn summary(ctx: &Ctx<'_>) -> Result<RunSummary, StageError> {
 }
 
 /// The files of the summary: relative path → bytes.
-pub(super) fn files(s: &RunSummary) -> Vec<(String, Vec<u8>)> {
+pub(super) fn files(s: &RunSummary) -> crate::engine::Named {
     let mut files = vec![
         (
             "summary.json".to_owned(),
@@ -222,6 +227,9 @@ fn render(s: &RunSummary, p: &Pipeline, across_units: &str) -> String {
     t.push_str(across_units);
     for d in s.navigation.iter().flatten() {
         t.push_str(&d.text);
+    }
+    for study in &s.studies {
+        t.push_str(&super::study::text(study));
     }
     let _ = writeln!(t, "\nwritten: {}", p.output.join("summary.json").display());
     t

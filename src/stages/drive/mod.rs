@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
-use crate::config::pipeline::{DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan};
+use crate::config::pipeline::{
+    DriveSource, DriveSpec, ImuSource, NavigationSpec, OutagePlan, StartSpec, UnitNavSpec, UnitSpec,
+};
 use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ImuLog, Timebase};
 use crate::nav::earth::Geodetic;
@@ -67,20 +69,31 @@ pub struct Prepared {
     pub increments: Vec<ImuIncrement>,
 }
 
-/// Start a drive: increments from the log, the start, the rest gyro bias removed; an outage
-/// starting before the filter does is an error.
+/// Start a drive by the procedure `start` (the perturbations of a truth start drawn with
+/// `seed`): increments from the log, the initial state, the rest gyro bias removed if the
+/// procedure says so; an outage starting before the filter does is an error.
 ///
 /// # Errors
 /// [`DriveError`] when the log has no increments, the start cannot be found or a window
 /// starts too early.
 pub fn prepare(
     data: &DriveData,
-    nav: &crate::config::pipeline::UnitNavSpec,
+    nav: &UnitNavSpec,
     windows: &[OutageWindow],
+    start: StartSpec,
+    seed: u64,
 ) -> Result<Prepared, DriveError> {
     let mut increments =
         increments_from_log(&data.imu).map_err(|e| DriveError(format!("IMU log: {e}")))?;
-    let s = start::start(&data.imu, &increments, &data.gnss, nav)?;
+    let s = start::start(
+        &data.imu,
+        &increments,
+        &data.gnss,
+        &data.reference,
+        nav,
+        start,
+        seed,
+    )?;
     if let Some(b) = s.report.gyro_bias_rad_s {
         let b = nalgebra::Vector3::from(b);
         for inc in &mut increments[s.first..] {
@@ -136,36 +149,47 @@ pub(super) fn load(ctx: &Ctx<'_>, unit: &str) -> Result<Loaded, StageError> {
     })
 }
 
-/// Plan `drive/<unit>` for every drive; a recorded drive reads its unit's dynamic, GNSS and
-/// reference ingests, a simulation with recorded noise the noise unit's static ingest.
+/// What drive `d` reads and the parameters its data depend on: a recorded drive its unit's
+/// dynamic, GNSS and reference ingests; a simulation with recorded noise the noise unit's
+/// static ingest; a simulation from models the models.
+pub(super) fn inputs(
+    p: &crate::config::Pipeline,
+    nav: &NavigationSpec,
+    d: &DriveSpec,
+) -> (Vec<StageId>, serde_json::Value) {
+    let unit = p.units.iter().find(|u| u.id == d.unit);
+    let mut params = json!({
+        "drive": d.unit,
+        "nav": unit.map(|u| &u.nav),
+        "outages": nav.outages,
+        "convergence_s": nav.convergence_s,
+    });
+    let reads: Vec<StageId> = match &d.source {
+        DriveSource::Recorded => [Role::Dynamic, Role::Gnss, Role::Reference]
+            .into_iter()
+            .map(|role| super::ingest_id(&d.unit, role))
+            .collect(),
+        DriveSource::SimulatedRecordedNoise { noise_unit } => {
+            params["trajectory"] = json!(nav.simulated);
+            params["noise_from"] = json!(noise_unit);
+            vec![super::ingest_id(noise_unit, Role::Static)]
+        }
+        DriveSource::SimulatedModelNoise => {
+            params["trajectory"] = json!(nav.simulated);
+            params["noise_models"] = simulated_models(unit);
+            Vec::new()
+        }
+    };
+    (reads, params)
+}
+
+/// Plan `drive/<unit>` for every drive (see [`inputs`]).
 pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
     let (Scope::Pipeline, Some(nav)) = (scope, &b.p.navigation) else {
         return;
     };
     for d in &nav.drives {
-        let unit = b.p.units.iter().find(|u| u.id == d.unit);
-        let mut params = json!({
-            "drive": d.unit,
-            "nav": unit.map(|u| &u.nav),
-            "outages": nav.outages,
-            "convergence_s": nav.convergence_s,
-        });
-        let reads: Vec<StageId> = match &d.source {
-            DriveSource::Recorded => [Role::Dynamic, Role::Gnss, Role::Reference]
-                .into_iter()
-                .map(|role| super::ingest_id(&d.unit, role))
-                .collect(),
-            DriveSource::SimulatedRecordedNoise { noise_unit } => {
-                params["trajectory"] = json!(nav.simulated);
-                params["noise_from"] = json!(noise_unit);
-                vec![super::ingest_id(noise_unit, Role::Static)]
-            }
-            DriveSource::SimulatedModelNoise => {
-                params["trajectory"] = json!(nav.simulated);
-                params["noise_models"] = simulated_models(unit);
-                Vec::new()
-            }
-        };
+        let (reads, params) = inputs(b.p, nav, d);
         b.push(
             StageId::Drive {
                 drive: d.unit.clone(),
@@ -181,7 +205,7 @@ pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
 /// What of a unit's simulated static log a drive or filter built from its models depends
 /// on: the rate and the channels' models and biases (not its seed or length), for keys.
 pub(super) fn simulated_models(
-    unit: Option<&crate::config::pipeline::UnitSpec>,
+    unit: Option<&UnitSpec>,
 ) -> serde_json::Value {
     match unit.and_then(|u| u.static_log.as_ref()) {
         Some(ImuSource::Simulated(s)) => json!({ "rate_hz": s.rate_hz, "axes": s.axes }),
@@ -200,7 +224,8 @@ pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
     let fail = |e: DriveError| StageError::analysis(format_args!("drive `{unit}`"), e);
     let (data, source) = drive_data(ctx, nav, d)?;
     let windows = windows(&data, nav).map_err(fail)?;
-    let prepared = prepare(&data, &ctx.p.unit(unit).nav, &windows).map_err(fail)?;
+    let (start, seed) = start_of(ctx.p.unit(unit), d, nav);
+    let prepared = prepare(&data, &ctx.p.unit(unit).nav, &windows, start, seed).map_err(fail)?;
     let mut out = Outputs::new(&Drive {
         source,
         init: prepared.init,
@@ -215,6 +240,20 @@ pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
     out.data(GNSS, &data.gnss);
     out.data(REFERENCE, &ReferenceColumns::from(&data.reference));
     Ok(out)
+}
+
+/// The start procedure of drive `d` (the unit's, else the default of its kind) and the seed
+/// of its perturbations (the trajectory's for a simulated drive).
+pub(super) fn start_of(u: &UnitSpec, d: &DriveSpec, nav: &NavigationSpec) -> (StartSpec, u64) {
+    let simulated = d.source != DriveSource::Recorded;
+    let seed = match (simulated, &nav.simulated) {
+        (true, Some(cfg)) => cfg.seed,
+        _ => 0,
+    };
+    (
+        u.nav.start.unwrap_or(StartSpec::default_for(simulated)),
+        seed,
+    )
 }
 
 /// The data of drive `d` and how it was obtained: recorded (its ingested logs) or
@@ -284,7 +323,10 @@ fn drive_data(
 
 /// The absolute outage windows of a drive spanning the overlap of its IMU and GNSS logs;
 /// scheduled windows before the convergence time are dropped, explicit ones were checked.
-fn windows(data: &DriveData, nav: &NavigationSpec) -> Result<Vec<OutageWindow>, DriveError> {
+pub(super) fn windows(
+    data: &DriveData,
+    nav: &NavigationSpec,
+) -> Result<Vec<OutageWindow>, DriveError> {
     let (Some(f0), Some(f1)) = (data.gnss.fixes.first(), data.gnss.fixes.last()) else {
         return Err(DriveError("the GNSS log is empty".into()));
     };

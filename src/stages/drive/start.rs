@@ -7,18 +7,25 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::DriveError;
-use crate::config::pipeline::UnitNavSpec;
+use crate::config::pipeline::{StartAttitude, StartSpec, UnitNavSpec};
+use crate::nav::outage::Reference;
+use crate::nav::start::{StartSd, level_roll_pitch, perturbed_truth};
 use crate::imu_log::{ImuLog, Sensor, Timebase};
 use crate::nav::earth::{Geodetic, earth_rate_ned, offset_to_geodetic};
 use crate::nav::ekf::Initialisation;
 use crate::nav::mechanization::{ImuIncrement, NavState};
 use crate::position_log::{Fix, PositionLog};
+use crate::sim::rng;
 
 /// Shortest rest at the start that is levelled [s].
 const MIN_REST_S: f64 = 2.0;
 
 /// Heading from the mean GNSS velocity over this long after the vehicle starts moving [s].
 const HEADING_WINDOW_S: f64 = 3.0;
+
+/// The random stream of a truth start's perturbations ("STRT"), apart from the simulators'
+/// channel and GNSS streams of the same seed.
+const START_STREAM: u64 = 0x5354_5254;
 
 /// How a drive was started.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -32,8 +39,13 @@ pub struct StartReport {
     /// Roll, pitch, yaw at the start [deg].
     pub rpy_deg: [f64; 3],
     /// Gyro bias from the rest mean less the Earth rate [rad/s], removed from the gyro
-    /// increments of every variant (when the drive starts at rest).
+    /// increments of every variant (when the drive starts at rest and the start procedure
+    /// removes it).
     pub gyro_bias_rad_s: Option<[f64; 3]>,
+    /// The mean specific force [m/s², body FRD] roll and pitch were levelled from, when
+    /// they were: the filters' P0 carries the tilt–accelerometer-error correlation it makes.
+    #[serde(default)]
+    pub levelled_specific_force: Option<[f64; 3]>,
 }
 
 /// A drive's start: the initial state and where the increments begin.
@@ -72,12 +84,16 @@ fn fix_pos(f: &Fix) -> Geodetic {
     Geodetic::new(f.lat_rad, f.lon_rad, f.height_m)
 }
 
-/// The automatic (or pipeline) start of a drive.
+/// The automatic (or pipeline) start of a drive by the procedure `spec`; `reference` gives
+/// the truth of a `truth` start, whose perturbations are drawn with `seed`.
 pub(super) fn start(
     imu: &ImuLog,
     increments: &[ImuIncrement],
     gnss: &PositionLog,
+    reference: &Reference,
     nav: &UnitNavSpec,
+    spec: StartSpec,
+    seed: u64,
 ) -> Result<Start, DriveError> {
     let drive = DriveError;
     let at_or_after = |t: f64| increments.partition_point(|i| i.time_s < t - 1e-9);
@@ -106,6 +122,7 @@ pub(super) fn start(
                 rest_s: 0.0,
                 rpy_deg: i.state.euler_rad().map(f64::to_degrees),
                 gyro_bias_rad_s: None,
+                levelled_specific_force: None,
             },
         });
     }
@@ -149,13 +166,14 @@ pub(super) fn start(
         far.y.atan2(far.x)
     };
     let rest_s = t_move - first_fix.time_s;
+    let mut levelled = None;
     let (t0, first_fix, roll_pitch, vel, method) = if rest_s >= MIN_REST_S {
         // Level over the rest, leaving the last half second before the motion out.
         let lo = imu_index(imu, first_fix.time_s);
         let hi = imu_index(imu, t_move - 0.5).max(lo + 1);
         let f = mean_rates(imu, Sensor::Accel, lo, hi);
-        let roll = (-f.y).atan2(-f.z);
-        let pitch = f.x.atan2(f.y.hypot(f.z));
+        levelled = Some(f);
+        let [roll, pitch] = level_roll_pitch(&f);
         (
             first_fix.time_s,
             first_fix,
@@ -179,36 +197,78 @@ pub(super) fn start(
     // The fix is the antenna's: move it to the IMU.
     let antenna = fix_pos(first_fix);
     let pos = offset_to_geodetic(&antenna, &-(att * Vector3::from(nav.lever_arm_b_m)));
+    let vel_sd = if rest_s >= MIN_REST_S { 0.05 } else { 0.2 };
+    let mut init = Initialisation {
+        state: NavState {
+            pos,
+            vel_ned_m_s: vel,
+            att,
+        },
+        pos_sd_ned_m: sd(Some(first_fix)),
+        vel_sd_ned_m_s: [vel_sd; 3],
+        att_sd_rpy_rad: nav.attitude_sd_rad,
+        sensor_estimates: None,
+        coupling: None,
+    };
+    let mut method = method.to_owned();
+    if spec.attitude == StartAttitude::Truth {
+        let truth = truth_at(reference, increments[first].time_s)?;
+        let stated = StartSd {
+            pos_ned_m: init.pos_sd_ned_m,
+            vel_ned_m_s: init.vel_sd_ned_m_s,
+            att_rpy_rad: nav.attitude_sd_rad,
+        };
+        init = perturbed_truth(&truth, &stated, &mut rng::stream(seed, START_STREAM));
+        method = "the truth perturbed by the stated σ".into();
+        levelled = None;
+    }
     let mut gyro_bias = None;
-    if rest_s >= MIN_REST_S {
+    if spec.remove_rest_gyro_bias && rest_s >= MIN_REST_S {
         let lo = imu_index(imu, first_fix.time_s);
         let hi = imu_index(imu, t_move - 0.5).max(lo + 1);
         let w = mean_rates(imu, Sensor::Gyro, lo, hi);
-        let earth_b = att.inverse() * earth_rate_ned(pos.lat_rad);
+        let att = init.state.att;
+        let earth_b = att.inverse() * earth_rate_ned(init.state.pos.lat_rad);
         gyro_bias = Some((w - earth_b).into());
     }
-    let vel_sd = if rest_s >= MIN_REST_S { 0.05 } else { 0.2 };
+    let rpy_deg = init.state.euler_rad().map(f64::to_degrees);
     Ok(Start {
-        init: Initialisation {
-            state: NavState {
-                pos,
-                vel_ned_m_s: vel,
-                att,
-            },
-            pos_sd_ned_m: sd(Some(first_fix)),
-            vel_sd_ned_m_s: [vel_sd; 3],
-            att_sd_rpy_rad: nav.attitude_sd_rad,
-            sensor_estimates: None,
-            coupling: None,
-        },
+        init,
         first,
         report: StartReport {
             time_s: increments[first].time_s,
-            method: method.into(),
+            method,
             rest_s: rest_s.max(0.0),
-            rpy_deg: [roll_pitch[0], roll_pitch[1], heading].map(f64::to_degrees),
+            rpy_deg,
             gyro_bias_rad_s: gyro_bias,
+            levelled_specific_force: levelled.map(Into::into),
         },
+    })
+}
+
+/// The reference's state at `t_s` [s]: its epoch nearest in time, the velocity [m/s, NED]
+/// from the central difference of its neighbours; the reference must be of the IMU (not an
+/// antenna) and carry attitude.
+fn truth_at(reference: &Reference, t_s: f64) -> Result<NavState, DriveError> {
+    let e = &reference.epochs;
+    if reference.point_b_m != [0.0; 3] || e.len() < 3 || e.iter().any(|x| x.att.is_none()) {
+        return Err(DriveError(
+            "`start.attitude = \"truth\"` needs a reference of the IMU with attitude (a simulated drive, or a reference file with roll, pitch and yaw)".into(),
+        ));
+    }
+    let after = e.partition_point(|x| x.time_s < t_s).min(e.len() - 1);
+    let nearest = if after > 0 && t_s - e[after - 1].time_s < e[after].time_s - t_s {
+        after - 1
+    } else {
+        after
+    };
+    let k = nearest.clamp(1, e.len() - 2);
+    let (a, b) = (&e[k - 1], &e[k + 1]);
+    let vel = crate::nav::earth::ned_offset(&a.pos, &b.pos) / (b.time_s - a.time_s);
+    Ok(NavState {
+        pos: e[nearest].pos,
+        vel_ned_m_s: vel,
+        att: e[nearest].att.expect("checked"),
     })
 }
 

@@ -12,7 +12,7 @@ use serde_json::json;
 
 use super::drive::{self, StartReport};
 use super::{Ctx, Planner, Role, Scope, StageError, StageId};
-use crate::config::pipeline::{FilterErrors, ImuSource, UnitNavSpec};
+use crate::config::pipeline::{FilterErrors, FilterSpec, ImuSource, UnitNavSpec};
 use crate::engine::{Outputs, Resources};
 use crate::nav::ekf::{
     EkfConfig, EkfError, EkfSolution, Initialisation, OutputOptions, run as ekf,
@@ -23,6 +23,7 @@ use crate::nav::outage::{
     OutageWindow, Reference, SolutionPoint, evaluate,
 };
 use crate::nav::series::{ErrorSeries, FIGURE_POINTS, PlanarTrack, error_series, reference_track};
+use crate::nav::start::levelling_coupling;
 use crate::position_log::PositionLog;
 pub use model::{ModelSource, VariantModel, build_model};
 pub(crate) use tables::{SUMMARY_STATS, comparison_table};
@@ -124,17 +125,10 @@ pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
                 "nav": b.p.units.iter().find(|u| u.id == d.unit).map(|u| &u.nav),
                 "filter": f,
             });
-            match &f.errors {
-                FilterErrors::Acf(_) => {
-                    reads.push(StageId::Characterise { unit: from.into() });
-                    reads.push(super::ingest_id(from, Role::Static));
-                }
-                FilterErrors::Selected => reads.push(StageId::Select { unit: from.into() }),
-                FilterErrors::Simulated => {
-                    let spec = b.p.units.iter().find(|u| u.id == from);
-                    params["models"] = drive::simulated_models(spec);
-                }
-                FilterErrors::Explicit(_) => {}
+            let (model_reads, models) = model_inputs(b.p, from, f);
+            reads.extend(model_reads);
+            if !models.is_null() {
+                params["models"] = models;
             }
             b.push(
                 StageId::Navigate {
@@ -148,6 +142,74 @@ pub(super) fn plan(b: &mut Planner<'_>, scope: Scope<'_>) {
             );
         }
     }
+}
+
+/// What the layout of filter `f` with models from unit `from` reads: the stages (the
+/// characterisation and static ingest of an `acf` filter, the selection of a `selected` one)
+/// and, for a `simulated` filter, the true models as key parameters (else `null`).
+pub(super) fn model_inputs(
+    p: &crate::config::Pipeline,
+    from: &str,
+    f: &FilterSpec,
+) -> (Vec<StageId>, serde_json::Value) {
+    match &f.errors {
+        FilterErrors::Acf(_) => (
+            vec![
+                StageId::Characterise { unit: from.into() },
+                super::ingest_id(from, Role::Static),
+            ],
+            serde_json::Value::Null,
+        ),
+        FilterErrors::Selected => (
+            vec![StageId::Select { unit: from.into() }],
+            serde_json::Value::Null,
+        ),
+        FilterErrors::Simulated => (
+            Vec::new(),
+            drive::simulated_models(p.units.iter().find(|u| u.id == from)),
+        ),
+        FilterErrors::Explicit(_) => (Vec::new(), serde_json::Value::Null),
+    }
+}
+
+/// The layout of filter `f` on drive `drive`, from the results of its model unit.
+pub(super) fn variant_model(
+    ctx: &Ctx<'_>,
+    drive: &str,
+    f: &FilterSpec,
+) -> Result<VariantModel, StageError> {
+    let from = f.models_from.as_deref().unwrap_or(drive);
+    let characterisation = match f.errors {
+        FilterErrors::Acf(_) => super::characterise::results(ctx, from)?,
+        _ => None,
+    };
+    let selection = match f.errors {
+        FilterErrors::Selected => super::select::selection(ctx, from)?,
+        _ => None,
+    };
+    let static_stats = match (&f.errors, &ctx.p.unit(from).static_log) {
+        (FilterErrors::Acf(_), Some(_)) => {
+            let s: super::ingest::ImuSourceSummary =
+                ctx.result(&super::ingest_id(from, Role::Static))?;
+            Some(s.channels)
+        }
+        _ => None,
+    };
+    let simulated = match &ctx.p.unit(from).static_log {
+        Some(ImuSource::Simulated(x)) => Some(x),
+        _ => None,
+    };
+    build_model(
+        f,
+        &ModelSource {
+            unit: from,
+            characterisation: characterisation.as_deref(),
+            selection: selection.as_ref(),
+            static_stats: static_stats.as_deref(),
+            simulated,
+        },
+    )
+    .map_err(|e| StageError::analysis(format_args!("drive `{drive}`"), e))
 }
 
 /// The result of one variant on one drive.
@@ -224,6 +286,25 @@ pub fn filter_variant(
     })
 }
 
+/// A drive's initial state `init` (started as `start` says) for the layout of `model`:
+/// after levelling at rest, P0 carries the tilt–accelerometer-error correlation levelling
+/// creates ([`levelling_coupling`]).
+pub(super) fn initialisation(
+    init: &Initialisation,
+    start: &StartReport,
+    model: &VariantModel,
+) -> Initialisation {
+    let mut init = init.clone();
+    if let Some(f) = start.levelled_specific_force {
+        init.coupling = Some(levelling_coupling(
+            &model.model,
+            &init.state.att,
+            &nalgebra::Vector3::from(f),
+        ));
+    }
+    init
+}
+
 /// `navigate/<drive>/<filter>`: one filter variant on one drive, evaluated over the
 /// outages; writes `solution.csv`, `outages.csv` and `drift.csv` under
 /// `<drive>/navigation/<filter>/`.
@@ -236,40 +317,10 @@ pub(super) fn run(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outputs, S
         .expect("a planned filter");
     let fail = |e: NavigateError| StageError::analysis(format_args!("drive `{drive}`"), e);
     let d = drive::load(ctx, drive)?;
-    let from = f.models_from.as_deref().unwrap_or(drive);
-    let characterisation = match f.errors {
-        FilterErrors::Acf(_) => super::characterise::results(ctx, from)?,
-        _ => None,
-    };
-    let selection = match f.errors {
-        FilterErrors::Selected => super::select::selection(ctx, from)?,
-        _ => None,
-    };
-    let static_stats = match (&f.errors, &ctx.p.unit(from).static_log) {
-        (FilterErrors::Acf(_), Some(_)) => {
-            let s: super::ingest::ImuSourceSummary =
-                ctx.result(&super::ingest_id(from, Role::Static))?;
-            Some(s.channels)
-        }
-        _ => None,
-    };
-    let simulated = match &ctx.p.unit(from).static_log {
-        Some(ImuSource::Simulated(x)) => Some(x),
-        _ => None,
-    };
-    let model = build_model(
-        f,
-        &ModelSource {
-            unit: from,
-            characterisation: characterisation.as_deref(),
-            selection: selection.as_ref(),
-            static_stats: static_stats.as_deref(),
-            simulated,
-        },
-    )
-    .map_err(fail)?;
+    let model = variant_model(ctx, drive, f)?;
+    let init = initialisation(&d.drive.init, &d.drive.start, &model);
     let input = FilterInput {
-        init: &d.drive.init,
+        init: &init,
         increments: &d.increments,
         gnss: &d.gnss,
         reference: &d.reference,

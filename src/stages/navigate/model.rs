@@ -10,6 +10,8 @@ use crate::stages::characterise::ChannelResult;
 use crate::stages::ingest::ChannelStats;
 use crate::stages::select::ModelSelection;
 use crate::stochastic::acf::GmFit;
+use crate::stochastic::allan::AllanVariance;
+use crate::stochastic::low_frequency_gm::{LowFrequencyMethod, low_frequency_gm};
 use crate::stochastic::process::Process;
 
 /// The results of one unit a variant's models come from.
@@ -49,7 +51,7 @@ pub fn build_model(
         message,
     };
     let mut notes = Vec::new();
-    let mut turn_on: [Option<f64>; 6] = match filter.turn_on_bias_sd {
+    let turn_on: [Option<f64>; 6] = match filter.turn_on_bias_sd {
         Some([g, a]) => std::array::from_fn(|c| Some(if c < 3 { g } else { a })),
         None => [None; 6],
     };
@@ -108,8 +110,8 @@ pub fn build_model(
                     .as_ref()
                     .ok_or_else(|| fail(format!("no ACF fit for {id} of `{}`", src.unit)))?;
                 dt = r.dt_s;
-                let c = crate::nav::error_model::channel_index(id);
-                let (model, note) = acf_model(&acf.fit, *policy, stats, id, &mut turn_on[c]);
+                let allan = r.allan.as_ref().map(|a| &a.av);
+                let (model, note) = acf_model(&acf.fit, *policy, stats, allan, id);
                 notes.extend(note);
                 Ok(model)
             })?;
@@ -157,14 +159,16 @@ fn channel_models(
 
 /// The standard model of one channel from its ACF fit: white noise of the lag-0 variance
 /// the GM leaves (when positive) plus the GM. Without a usable fit (policy
-/// [`NoCorrelationPolicy`]): white noise of the sample variance and a random constant of the
-/// sample σ, combined in quadrature with a configured turn-on bias.
+/// [`NoCorrelationPolicy`]): the low-frequency GM of the channel's Allan variance `allan`
+/// ([`low_frequency_gm`]) with white noise of the rest of the sample variance, or white noise
+/// of the sample variance alone when the AV shows no low-frequency error either; the note
+/// says which.
 fn acf_model(
     fit: &GmFit,
     policy: NoCorrelationPolicy,
     stats: &[ChannelStats],
+    allan: Option<&AllanVariance>,
     id: crate::imu_log::ChannelId,
-    turn_on: &mut Option<f64>,
 ) -> (Vec<Process>, Option<String>) {
     let (estimate, note) = match fit {
         GmFit::Fitted(e) => (Some(e), None),
@@ -184,16 +188,31 @@ fn acf_model(
                 .iter()
                 .find(|s| s.channel == name)
                 .map_or(f64::NAN, |s| s.std_si);
-            let var = sd * sd;
-            *turn_on = Some(turn_on.map_or(var, |t| t * t + var).sqrt());
-            return (
-                vec![Process::WhiteNoise { sigma2: var }],
-                Some(format!(
-                    "{id}: ACF found no correlation ({reason}); a random-constant bias of the sample σ {:.4e} {} and white noise of the sample variance are used",
-                    var.sqrt(),
-                    id.sensor.si_unit()
-                )),
-            );
+            let unit = id.sensor.si_unit();
+            return match allan.and_then(low_frequency_gm) {
+                Some(gm) => {
+                    let wn = (sd * sd - gm.sigma_gm * gm.sigma_gm).max(0.0);
+                    let how = match gm.method {
+                        LowFrequencyMethod::AvarFit => "a fit of the Allan variance",
+                        LowFrequencyMethod::BiasInstability => {
+                            "the bias instability at the ADEV minimum"
+                        }
+                    };
+                    (
+                        vec![Process::WhiteNoise { sigma2: wn }, gm.process],
+                        Some(format!(
+                            "{id}: ACF found no correlation ({reason}); the first-order GM from {how} is used (τ_c {:.4} s, σ {:.4e} {unit}) with white noise of the remaining sample variance",
+                            gm.correlation_time_s, gm.sigma_gm
+                        )),
+                    )
+                }
+                None => (
+                    vec![Process::WhiteNoise { sigma2: sd * sd }],
+                    Some(format!(
+                        "{id}: ACF found no correlation ({reason}) and the Allan variance no low-frequency error; white noise of the sample σ {sd:.4e} {unit} only, no bias state"
+                    )),
+                ),
+            };
         }
     };
     let e = estimate.expect("set above");
