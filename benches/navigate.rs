@@ -2,20 +2,26 @@
 //! "straight-with-turns" drive with 1 Hz GNSS and three 60 s outages, with the 39-state
 //! filter (3GM+WN+RW per channel plus a turn-on bias) and the 15-state filter (its
 //! first-order approximation); and drive0708 (54,857 epochs after dropping repeats) through
-//! the whole navigation stage with a 39-state layout, when ../shared/data is present.
-//! Targets (issue 6): < 2 s, < 0.7 s, < 0.5 s. Medians of several runs (shared machine).
+//! the drive and navigation stages' numerics with a 39-state layout, with and without the
+//! NHC at every IMU epoch, and the filter alone with the NHC, when ../shared/data is present.
+//! Targets (issue 6): < 2 s, < 0.7 s, < 0.5 s; with the NHC at every epoch (issue 16):
+//! < 0.3 s for the filter on drive0708. Medians of several runs (shared machine).
 //! Run: `cargo bench --locked --bench navigate`.
 
-use driftlab::config::pipeline::{DriveSource, FilterErrors, FilterSpec, StartSpec};
+use driftlab::config::pipeline::{DriveSource, FilterErrors, FilterSpec, StartSpec, UnitNavSpec};
+use driftlab::nav::constraints::ConstraintOptions;
 use driftlab::nav::earth::Geodetic;
-use driftlab::nav::ekf::{EkfConfig, Initialisation, run};
+use driftlab::nav::ekf::{EkfConfig, Initialisation, run, run_aided};
 use driftlab::nav::error_model::{CHANNELS, ErrorModel, LayoutOptions, first_order_approximation};
 use driftlab::nav::mechanization::increments_from_log;
-use driftlab::nav::outage::{Alignment, OutageWindow, Reference};
+use driftlab::nav::outage::{Alignment, GPS_WEEK_S, OutageWindow, Reference};
 use driftlab::sim::trajectory::{
     AxisError, GnssSpec, ImuErrors, ImuSampling, TrajectorySpec, simulate_drive,
 };
-use driftlab::stages::{DriveData, FilterInput, ModelSource, build_model, filter_variant, prepare};
+use driftlab::stages::{
+    Constraints, DriveData, FilterInput, ModelSource, VariantModel, VariantRun, build_model,
+    filter_variant, prepare,
+};
 use driftlab::stochastic::process::Process;
 
 #[path = "support/timing.rs"]
@@ -141,8 +147,13 @@ fn drive0708() {
         name: "extended-39".into(),
         errors: FilterErrors::Explicit(Box::new(std::array::from_fn(|c| model(c < 3, dt)))),
         models_from: None,
+        drives: None,
         turn_on_bias_sd: Some([0.05f64.to_radians(), 0.03 * 9.80665]),
         scale_factor: [None, None],
+        noise_scale: 1.0,
+        tune: None,
+        nhc: false,
+        zupt: false,
     };
     let source = ModelSource {
         unit: "car",
@@ -159,24 +170,80 @@ fn drive0708() {
         reference: Reference::from_fixes(&reference, unit.nav.lever_arm_b_m),
         alignment: Alignment::SolutionToReference,
     };
-    let t0 = data.gnss.fixes[0].time_s;
+    // The first outage scheme of issue 16: 15 s every 45 s from GPS second of week
+    // 243298.499 (11 windows).
+    let week = (data.gnss.fixes[0].time_s / GPS_WEEK_S).floor() * GPS_WEEK_S;
     let windows: Vec<OutageWindow> = (0..11)
         .map(|k| {
-            OutageWindow::new(t0 + 40.0 + 45.0 * k as f64, t0 + 55.0 + 45.0 * k as f64)
-                .expect("window")
+            let a = week + 243_298.499 + 45.0 * k as f64;
+            OutageWindow::new(a, a + 15.0).expect("window")
         })
         .collect();
     time("drive0708, 39 states, whole stage", 7, || {
-        let start =
-            prepare(&data, &unit.nav, &windows, StartSpec::default_for(false), 0).expect("start");
-        let input = FilterInput {
-            init: &start.init,
-            increments: &start.increments,
-            gnss: &data.gnss,
-            reference: &data.reference,
-            alignment: data.alignment,
-            windows: &windows,
-        };
-        std::hint::black_box(filter_variant(&input, &unit.nav, variant.clone()).expect("navigate"));
+        std::hint::black_box(navigate_once(&data, &unit.nav, &windows, &variant));
     });
+    // The same with the NHC at every IMU epoch (100 Hz), through the whole stage and the
+    // filter alone (the issue-16 target: < 0.3 s).
+    let mut nav_nhc = unit.nav.clone();
+    nav_nhc.nhc.interval_s = 0.0;
+    let with_nhc = VariantModel {
+        constraints: Constraints {
+            nhc: true,
+            zupt: false,
+        },
+        ..variant
+    };
+    time(
+        "drive0708, 39 states + NHC at 100 Hz, whole stage",
+        7,
+        || {
+            let run = navigate_once(&data, &nav_nhc, &windows, &with_nhc);
+            assert!(run.solution.constraint_updates.nhc > 50_000);
+            std::hint::black_box(run);
+        },
+    );
+    let start =
+        prepare(&data, &nav_nhc, &windows, StartSpec::default_for(false), 0).expect("start");
+    let config = EkfConfig {
+        lever_arm_b_m: nav_nhc.lever_arm_b_m,
+        constraints: ConstraintOptions {
+            nhc: Some(nav_nhc.nhc),
+            zupt: None,
+        },
+        ..EkfConfig::default()
+    };
+    println!("{} increments from the start", start.increments.len());
+    time("drive0708, 39 states + NHC at 100 Hz, filter", 7, || {
+        let s = run_aided(
+            &with_nhc.model,
+            &config,
+            &start.init,
+            &start.increments,
+            &data.gnss,
+            &windows,
+            &[],
+        )
+        .expect("filter");
+        std::hint::black_box(s);
+    });
+}
+
+/// The drive's start and one variant on it, evaluated.
+fn navigate_once(
+    data: &DriveData,
+    nav: &UnitNavSpec,
+    windows: &[OutageWindow],
+    variant: &VariantModel,
+) -> VariantRun {
+    let start = prepare(data, nav, windows, StartSpec::default_for(false), 0).expect("start");
+    let input = FilterInput {
+        init: &start.init,
+        increments: &start.increments,
+        gnss: &data.gnss,
+        reference: &data.reference,
+        alignment: data.alignment,
+        windows,
+        standstill: &start.standstill,
+    };
+    filter_variant(&input, nav, variant.clone()).expect("navigate")
 }

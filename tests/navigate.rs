@@ -184,6 +184,60 @@ fn over_realisations_the_true_model_filter_is_consistent_and_beats_the_standard_
 }
 
 #[test]
+fn the_nhc_cuts_the_outage_error_of_a_car_that_obeys_it_and_stays_consistent() {
+    // nav-nhc: the true-model filter with and without the NHC on N = 20 realisations of a
+    // drive with no lateral or vertical body velocity. The NHC must cut the mean RMS of the
+    // per-outage maxima — the whole 95 % bootstrap interval of the ratio without/with above
+    // 1 — and both filters' position ANEES over the outage epochs must lie inside its 95 %
+    // χ² band for 20 × 3 dof.
+    let (s, _) = run_pipeline("nav-nhc.toml");
+    let study = &s["studies"][0];
+    assert_eq!(study["realisations"], 20);
+    for c in study["consistency"].as_array().unwrap() {
+        let a = &c["anees"];
+        let (x, lo, hi) = (
+            a["overall"].as_f64().unwrap(),
+            a["band"][0].as_f64().unwrap(),
+            a["band"][1].as_f64().unwrap(),
+        );
+        eprintln!("{}: ANEES {x:.2}, band [{lo:.2}, {hi:.2}]", c["variant"]);
+        assert!((lo..=hi).contains(&x), "{c}");
+    }
+    let pair = study["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["outage"] == "all")
+        .unwrap();
+    assert_eq!(
+        (pair["variant_a"].as_str(), pair["variant_b"].as_str()),
+        (Some("truth"), Some("truth_nhc"))
+    );
+    let c = &pair["comparison"];
+    let (r, lo, hi) = (
+        c["ratio_of_means"].as_f64().unwrap(),
+        c["ratio_ci_low"].as_f64().unwrap(),
+        c["ratio_ci_high"].as_f64().unwrap(),
+    );
+    eprintln!("truth/truth_nhc mean RMS ratio {r:.3} [{lo:.3}, {hi:.3}] over 20 realisations");
+    assert!(lo > 1.0 && lo <= r && r <= hi, "{r} [{lo}, {hi}]");
+    // The constrained variant made its updates (10 Hz outside standstills over 1200 s) and
+    // names its unconstrained twin.
+    let v = &s["navigation"][0]["variants"];
+    let nhc = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["name"] == "truth_nhc")
+        .unwrap();
+    assert!(
+        nhc["constraint_updates"]["nhc"].as_u64().unwrap() > 11_000,
+        "{nhc}"
+    );
+    assert_eq!(nhc["unconstrained"], "truth");
+}
+
+#[test]
 fn navego_turn_on_bias_states_keep_both_imus_near_the_truth() {
     if shared_data("navego_turn_on_bias_states_keep_both_imus_near_the_truth").is_none() {
         return;
@@ -193,10 +247,12 @@ fn navego_turn_on_bias_states_keep_both_imus_near_the_truth() {
         let o = csv(&out
             .path()
             .join(unit)
-            .join("navigation")
+            .join("navigation/kf-gins-15s")
             .join(variant)
             .join("outages.csv"));
-        assert_eq!(o.len(), 3, "{unit} {variant}: two outages");
+        // The primary set: 15 s outages every 45 s from 40 s, none in the last 30 s of the
+        // 437 s drive: starts 40, 85, …, 355 s.
+        assert_eq!(o.len(), 9, "{unit} {variant}: eight outages");
         let h = col(&o, "max_horizontal_m");
         eprintln!(
             "navego {unit} {variant}: max horizontal {h:?} m, max 3D {:?} m",
@@ -204,47 +260,134 @@ fn navego_turn_on_bias_states_keep_both_imus_near_the_truth() {
         );
         h
     };
-    for unit in ["adis16405", "adis16488"] {
-        let ext = max_h(unit, "extended");
-        let std = max_h(unit, "standard");
-        for (e, s) in ext.iter().zip(&std) {
-            // 30 s unaided after estimating biases of up to 3 deg/s and 50 mg: a residual
-            // accelerometer error of 10 mg alone gives ½ · 0.098 m/s² · (30 s)² = 44 m; 100 m
-            // leaves room for tilt and heading errors and catches a filter that lost the
-            // vehicle.
-            assert!(e.is_finite() && *e < 100.0, "{unit} extended: {e} m");
-            // Without turn-on bias states the static biases stay in the solution.
-            assert!(
-                s.is_finite() && s > e,
-                "{unit}: standard {s} m vs extended {e} m"
-            );
-        }
+    let rms = |h: &[f64]| (h.iter().map(|x| x * x).sum::<f64>() / h.len() as f64).sqrt();
+    // KF-GINS on the same windows with each IMU's own figures and the nominal static bias
+    // removed (issue 16; reproduced in docs/drive0708.md): RMS of the per-outage maxima
+    // 14.5 m (ADIS16405) and 5.2 m (ADIS16488).
+    for (unit, ext, std, kf_gins) in [
+        ("adis16405", "extended", "standard", 14.5),
+        ("adis16488", "extended_16488", "standard_16488", 5.2),
+    ] {
+        let (e, s) = (max_h(unit, ext), max_h(unit, std));
+        assert!(
+            rms(&e) < kf_gins,
+            "{unit}: RMS {} m vs KF-GINS {kf_gins} m",
+            rms(&e)
+        );
+        // The run-to-run part of the static bias needs its turn-on state.
+        assert!(
+            rms(&s) > rms(&e),
+            "{unit}: standard {} m vs extended {} m",
+            rms(&s),
+            rms(&e)
+        );
     }
     assert!(out.path().join("report.html").is_file());
     assert!(out.path().join("report.pdf").is_file());
 }
 
 #[test]
-fn drive0708_publisher_outages_against_the_rtk_reference() {
-    if shared_data("drive0708_publisher_outages_against_the_rtk_reference").is_none() {
+fn drive0708_kf_gins_schemes_against_the_rtk_reference() {
+    if shared_data("drive0708_kf_gins_schemes_against_the_rtk_reference").is_none() {
         return;
     }
     let (s, out) = run_pipeline("drive0708.toml");
-    let windows = s["navigation"][0]["windows"].as_array().unwrap();
-    // 15 s outages every 45 s from 40 s after the start, ending by 30 s before the end of
-    // the ≈ 548 s drive: starts at 40, 85, …, 490 s → 11 outages.
-    assert_eq!(windows.len(), 11);
-    for variant in ["standard", "extended"] {
-        let o = csv(&out
-            .path()
-            .join("car/navigation")
-            .join(variant)
-            .join("outages.csv"));
-        assert_eq!(o.len(), 12, "{variant}");
-        let h = col(&o, "max_horizontal_m");
-        eprintln!("drive0708 {variant}: max horizontal per outage {h:?} m");
-        assert!(h.iter().all(|x| x.is_finite() && *x > 0.0), "{h:?}");
+    let drives = s["navigation"].as_array().unwrap();
+    // KF-GINS' schemes (issue 16): 15, 30 and 60 s outages every 45, 90 and 180 s from GPS
+    // second of week 243298.499 (week 2374), none in the last 30 s before the GNSS ends at
+    // 243807.499: 11, 5 and 3 outages; then the publisher's scheme.
+    let sets: Vec<&str> = drives
+        .iter()
+        .map(|d| d["set"]["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        sets,
+        ["kf-gins-15s", "kf-gins-30s", "kf-gins-60s", "publisher"]
+    );
+    let rms_of = |d: &serde_json::Value, variant: &str| {
+        let v = d["variants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["name"] == variant)
+            .unwrap();
+        (
+            v["summary"]["max_horizontal"]["rms"].as_f64().unwrap(),
+            v["consistency_outages"].clone(),
+        )
+    };
+    for (d, (set, count, nhc_target)) in drives.iter().zip([
+        ("kf-gins-15s", 11, f64::INFINITY),
+        ("kf-gins-30s", 5, 20.0),
+        ("kf-gins-60s", 3, 110.0),
+    ]) {
+        let windows = d["windows"].as_array().unwrap();
+        assert_eq!(windows.len(), count, "{set}");
+        let start = windows[0]["start_s"].as_f64().unwrap();
+        assert!(
+            (start - (2374.0 * 604_800.0 + 243_298.499)).abs() < 1e-6,
+            "{start}"
+        );
+        for variant in ["standard", "extended", "extended_nhc", "extended_tuned"] {
+            let o = csv(&out
+                .path()
+                .join("car/navigation")
+                .join(set)
+                .join(variant)
+                .join("outages.csv"));
+            assert_eq!(o.len(), count + 1, "{set} {variant}");
+            let h = col(&o, "max_horizontal_m");
+            eprintln!("drive0708 {set} {variant}: max horizontal per outage {h:?} m");
+            assert!(h.iter().all(|x| x.is_finite() && *x > 0.0), "{h:?}");
+        }
+        // The issue's targets with NHC + ZUPT: RMS of the per-outage maxima ≤ 20 m on the
+        // 30 s scheme and ≤ 110 m on the 60 s one, and better than without them.
+        let (nhc, _) = rms_of(d, "extended_nhc");
+        let (free, _) = rms_of(d, "extended");
+        assert!(
+            nhc <= nhc_target && nhc < free,
+            "{set}: {nhc} m vs {free} m"
+        );
+        // The tuned variant's covariance tells the truth: ≥ 90 % of the outage epochs inside
+        // 3σ horizontally and the mean NEES per outage inside its band.
+        let (_, c) = rms_of(d, "extended_tuned");
+        let share = c["share_horizontal_within_3sigma"].as_f64().unwrap();
+        let nees = c["mean_group_nees"].as_f64().unwrap();
+        let band = [0, 1].map(|i| c["mean_nees_band"][i].as_f64().unwrap());
+        assert!(share >= 0.9, "{set}: {share}");
+        assert!(band[0] <= nees && nees <= band[1], "{set}: {nees} {band:?}");
     }
+    // The consistency tuning chose the smallest factor of its grid that is not overconfident
+    // on any of its three sets: every smaller factor is overconfident on some set.
+    let grid = csv(&out.path().join("car/navigation/tuning/extended_tuned.csv"));
+    let verdict_of = |row: &Vec<String>| row[7].clone();
+    let chosen: Vec<&Vec<String>> = grid[1..].iter().filter(|r| r[8] == "true").collect();
+    assert_eq!(chosen.len(), 3, "{grid:?}");
+    let k: f64 = chosen[0][0].parse().unwrap();
+    assert!(
+        chosen.iter().all(|r| verdict_of(r) != "optimistic"),
+        "{chosen:?}"
+    );
+    for r in &grid[1..] {
+        if r[0].parse::<f64>().unwrap() < k {
+            assert_eq!(verdict_of(r), "optimistic", "{r:?}");
+        }
+    }
+    let tuned = drives[0]["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["name"] == "extended_tuned")
+        .unwrap();
+    assert_eq!(tuned["noise_scale"].as_f64(), Some(k));
+    // The drive's standstills: the parked start and three stops.
+    let st = csv(&out.path().join("car/standstill.csv"));
+    assert_eq!(st.len(), 5, "{st:?}");
+    assert!(
+        out.path()
+            .join("car/navigation/kf-gins-60s/navigation.csv")
+            .is_file()
+    );
     assert!(out.path().join("report.html").is_file());
     assert!(out.path().join("report.pdf").is_file());
 }

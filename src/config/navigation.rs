@@ -12,19 +12,21 @@ use toml::Spanned;
 
 use crate::config::pipeline::{
     DriveSource, DriveSpec, EXPLICIT_DT_S, FilterErrors, FilterSpec, ImuSource, InitialState,
-    NavigationSpec, NoCorrelationPolicy, OutagePlan, SimulatedDrive, StartAttitude, StartSpec,
-    UnitNavSpec, UnitSpec,
+    NavigationSpec, NoCorrelationPolicy, OutagePlan, OutageSetSpec, SimulatedDrive, StartAttitude,
+    StartSpec, TuneSpec, UnitNavSpec, UnitSpec,
 };
 use crate::config::schema::{
-    RawFilter, RawOutages, RawScaleFactor, RawSchedule, RawTrajectory, RawTurnOnBias, RawUnitNav,
+    RawFilter, RawNhc, RawOutageSet, RawOutages, RawScaleFactor, RawSchedule, RawStandstill,
+    RawTrajectory, RawTune, RawTurnOnBias, RawUnitNav, RawZupt,
 };
 use crate::config::simulate::{axis_model, per_axis_models};
 use crate::config::units::{Dimension, parse_quantity_as};
 use crate::config::validate::Validator;
+use crate::nav::constraints::{NhcOptions, StandstillOptions, ZuptOptions};
 use crate::nav::earth::Geodetic;
 use crate::nav::error_model::ScaleFactorOptions;
 use crate::nav::mechanization::NavState;
-use crate::nav::outage::{OutageSchedule, OutageWindow, Spacing};
+use crate::nav::outage::{OutageSchedule, OutageWindow, Spacing, TimeOrigin};
 use crate::sim::trajectory::TrajectorySpec;
 use crate::stochastic::physical_model::processes;
 use crate::stochastic::process::Process;
@@ -32,6 +34,9 @@ use crate::suggest::suggest;
 
 /// The trajectory presets `profile` accepts.
 const PROFILES: [&str; 1] = ["straight-with-turns"];
+
+/// The values `constraints` accepts.
+const CONSTRAINTS: [&str; 2] = ["nhc", "zupt"];
 
 /// The values `errors` accepts.
 const ERRORS: [&str; 4] = ["acf", "selected", "explicit", "simulated"];
@@ -111,26 +116,43 @@ pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> U
     let mut spec = UnitNavSpec::default();
     let Some(raw) = raw else { return spec };
     let n = raw.into_inner();
-    if let Some(l) = &n.lever_arm_m {
-        match l.get_ref().as_slice() {
-            [x, y, z] if [x, y, z].iter().all(|c| c.is_finite()) => {
-                spec.lever_arm_b_m = [*x, *y, *z];
-            }
-            other => v.report(
-                l.span(),
-                format!(
-                    "`lever_arm_m` needs 3 finite components (forward, right, down in m), got {}",
-                    other.len()
-                ),
-                Some("e.g. `lever_arm_m = [0.0, -0.05, 0.0]`".into()),
-            ),
-        }
+    if let Some(l) = &n.lever_arm_m
+        && let Some(x) = lever_arm(
+            v,
+            l,
+            "`lever_arm_m`",
+            "e.g. `lever_arm_m = [0.0, -0.05, 0.0]`",
+        )
+    {
+        spec.lever_arm_b_m = x;
     }
     if let Some(s) = &n.gnss_sigma_m {
         if positive3(s.get_ref()) {
             spec.gnss_sd_ned_m = *s.get_ref();
         } else {
             v.report(s.span(), "GNSS σ must be positive metres", None);
+        }
+    }
+    if let Some(src) = &n.gnss_sigma_source {
+        match src.get_ref().as_str() {
+            "file" => spec.gnss_sd_from_config = false,
+            "config" => spec.gnss_sd_from_config = true,
+            other => v.report(
+                src.span(),
+                format!("unknown GNSS σ source `{other}`"),
+                Some(choices_help(other, &["file", "config"])),
+            ),
+        }
+    }
+    if let Some(t) = &n.time_tolerance_s {
+        if t.get_ref().is_finite() && *t.get_ref() >= 0.0 {
+            spec.time_tolerance_s = *t.get_ref();
+        } else {
+            v.report(
+                t.span(),
+                "`time_tolerance_s` must be non-negative seconds",
+                None,
+            );
         }
     }
     spec.velocity_update = n.velocity_update.unwrap_or(false);
@@ -154,6 +176,37 @@ pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> U
     }
     if let Some(s) = n.start {
         spec.start = start_spec(v, s.into_inner());
+    }
+    if let Some(r) = n
+        .rest_speed_m_s
+        .as_ref()
+        .and_then(|r| positive_at(v, r, "`rest_speed_m_s`"))
+    {
+        if r < spec.moving_speed_m_s {
+            spec.rest_speed_m_s = r;
+        } else {
+            let span = n.rest_speed_m_s.as_ref().map(Spanned::span).expect("given");
+            v.report(
+                span,
+                format!(
+                    "`rest_speed_m_s` must be below the moving speed ({} m/s)",
+                    spec.moving_speed_m_s
+                ),
+                None,
+            );
+        }
+    }
+    if let Some(b) = &n.bias_correction {
+        spec.bias_correction = gyro_accel_pair(v, b, false);
+    }
+    if let Some(c) = &n.nhc {
+        nhc(v, c.get_ref(), &mut spec.nhc);
+    }
+    if let Some(z) = &n.zupt {
+        zupt(v, z.get_ref(), &mut spec.zupt);
+    }
+    if let Some(d) = &n.standstill {
+        standstill(v, d.get_ref(), &mut spec.standstill);
     }
     if let Some(i) = n.initial {
         let i = i.into_inner();
@@ -184,8 +237,156 @@ pub(crate) fn unit_nav(v: &mut Validator, raw: Option<Spanned<RawUnitNav>>) -> U
     spec
 }
 
+/// A lever arm of 3 finite components (forward, right, down in m), or a report at its span
+/// naming `what`, with `help`.
+fn lever_arm(v: &mut Validator, l: &Spanned<Vec<f64>>, what: &str, help: &str) -> Option<[f64; 3]> {
+    match l.get_ref().as_slice() {
+        [x, y, z] if [x, y, z].iter().all(|c| c.is_finite()) => Some([*x, *y, *z]),
+        other => {
+            v.report(
+                l.span(),
+                format!(
+                    "{what} needs 3 finite components (forward, right, down in m), got {}",
+                    other.len()
+                ),
+                Some(help.into()),
+            );
+            None
+        }
+    }
+}
+
 fn positive3(x: &[f64; 3]) -> bool {
     x.iter().all(|c| c.is_finite() && *c > 0.0)
+}
+
+/// A positive finite number, or a report at its span.
+fn positive_at(v: &mut Validator, x: &Spanned<f64>, what: &str) -> Option<f64> {
+    let ok = x.get_ref().is_finite() && *x.get_ref() > 0.0;
+    if !ok {
+        v.report(x.span(), format!("{what} must be positive"), None);
+    }
+    ok.then_some(*x.get_ref())
+}
+
+/// An update rate [Hz] → the interval between updates [s] (0 Hz: every IMU epoch).
+fn rate_interval(v: &mut Validator, r: &Spanned<f64>) -> Option<f64> {
+    let hz = *r.get_ref();
+    if hz == 0.0 {
+        return Some(0.0);
+    }
+    positive_at(
+        v,
+        r,
+        "`rate_hz` (updates per second, 0 for every IMU epoch)",
+    )
+    .map(|hz| 1.0 / hz)
+}
+
+/// A quantity of dimension `dim` that must be positive, or a report at its span.
+fn positive_quantity(v: &mut Validator, q: &Spanned<String>, dim: Dimension) -> Option<f64> {
+    match parse_quantity_as(q.get_ref(), dim) {
+        Ok(x) if x.is_finite() && x > 0.0 => Some(x),
+        Ok(_) => {
+            v.report(q.span(), "this must be positive", None);
+            None
+        }
+        Err(e) => {
+            v.report(q.span(), e.to_string(), None);
+            None
+        }
+    }
+}
+
+/// `[unit.nav] nhc = { … }` over the defaults in `out`.
+fn nhc(v: &mut Validator, r: &RawNhc, out: &mut NhcOptions) {
+    if let Some(a) = &r.vehicle_rotation_deg {
+        if a.get_ref().iter().all(|x| x.is_finite()) {
+            out.vehicle_rpy_rad = a.get_ref().map(f64::to_radians);
+        } else {
+            v.report(
+                a.span(),
+                "the vehicle rotation needs finite angles [deg]",
+                None,
+            );
+        }
+    }
+    if let Some(l) = &r.lever_arm_m
+        && let Some(x) = lever_arm(
+            v,
+            l,
+            "the NHC `lever_arm_m`",
+            "the rear axle from the IMU, e.g. `lever_arm_m = [-1.2, 0.0, 0.65]`",
+        )
+    {
+        out.lever_b_m = x;
+    }
+    if let Some(s) = &r.sigma_m_s {
+        if s.get_ref().iter().all(|x| x.is_finite() && *x > 0.0) {
+            out.sd_m_s = *s.get_ref();
+        } else {
+            v.report(
+                s.span(),
+                "NHC σ (lateral, vertical) must be positive m/s",
+                None,
+            );
+        }
+    }
+    if let Some(i) = r.rate_hz.as_ref().and_then(|h| rate_interval(v, h)) {
+        out.interval_s = i;
+    }
+}
+
+/// `[unit.nav] zupt = { … }` over the defaults in `out`.
+fn zupt(v: &mut Validator, r: &RawZupt, out: &mut ZuptOptions) {
+    if let Some(x) = r
+        .velocity_sigma_m_s
+        .as_ref()
+        .and_then(|x| positive_at(v, x, "`velocity_sigma_m_s`"))
+    {
+        out.vel_sd_m_s = x;
+    }
+    if let Some(q) = &r.rate_sigma {
+        out.rate_sd_rad_s = if q.get_ref() == "none" {
+            None
+        } else {
+            positive_quantity(v, q, Dimension::ANGULAR_RATE).or(out.rate_sd_rad_s)
+        };
+    }
+    if let Some(i) = r.rate_hz.as_ref().and_then(|h| rate_interval(v, h)) {
+        out.interval_s = i;
+    }
+}
+
+/// `[unit.nav] standstill = { … }` over the defaults in `out`.
+fn standstill(v: &mut Validator, r: &RawStandstill, out: &mut StandstillOptions) {
+    for (slot, x, what) in [
+        (&mut out.smoothing_s, &r.smoothing_s, "`smoothing_s`"),
+        (&mut out.window_s, &r.window_s, "`window_s`"),
+    ] {
+        if let Some(x) = x.as_ref().and_then(|x| positive_at(v, x, what)) {
+            *slot = x;
+        }
+    }
+    if let Some(m) = &r.min_duration_s {
+        if m.get_ref().is_finite() && *m.get_ref() >= 0.0 {
+            out.min_duration_s = *m.get_ref();
+        } else {
+            v.report(
+                m.span(),
+                "`min_duration_s` must be non-negative seconds",
+                None,
+            );
+        }
+    }
+    for (slot, q, dim) in [
+        (&mut out.accel_sd_m_s2, &r.accel_sd, Dimension::ACCELERATION),
+        (&mut out.gyro_sd_rad_s, &r.gyro_sd, Dimension::ANGULAR_RATE),
+    ] {
+        if let Some(x) = q.as_ref().and_then(|q| positive_quantity(v, q, dim)) {
+            *slot = x;
+        }
+    }
 }
 
 /// Validate the navigation tables; `None` without filters (after reporting tables that need
@@ -219,16 +420,28 @@ pub(crate) fn navigation_spec(
         .expect("not empty");
     let simulated = raw.trajectory.as_ref().and_then(|t| trajectory(v, t));
     let drives = drives(v, raw.trajectory.as_ref(), cx);
+    let duration = simulated.as_ref().map(|s| s.trajectory.duration_s());
+    let parsed_outages = match raw.outages {
+        Some(o) => outages(v, o, duration),
+        None => Some((
+            vec![OutageSetSpec {
+                id: SINGLE_SET_ID.to_owned(),
+                title: None,
+                plan: OutagePlan::None,
+            }],
+            0.0,
+        )),
+    };
+    let set_ids: Vec<String> = parsed_outages
+        .iter()
+        .flat_map(|(sets, _)| sets.iter().map(|s| s.id.clone()))
+        .collect();
     let filters: Vec<FilterSpec> = raw
         .filters
         .into_iter()
-        .filter_map(|(name, f)| filter(v, name, f, &drives, cx))
+        .filter_map(|(name, f)| filter(v, name, f, &drives, &set_ids, cx))
         .collect();
-    let duration = simulated.as_ref().map(|s| s.trajectory.duration_s());
-    let (outages, convergence_s) = match raw.outages {
-        Some(o) => outages(v, o, duration)?,
-        None => (OutagePlan::None, 0.0),
-    };
+    let (outage_sets, convergence_s) = parsed_outages?;
     if drives.is_empty() {
         v.report(
             first_filter_span,
@@ -244,7 +457,8 @@ pub(crate) fn navigation_spec(
         drives,
         simulated,
         filters,
-        outages,
+        outages: outage_sets[0].plan.clone(),
+        outage_sets,
         convergence_s,
     })
 }
@@ -268,6 +482,17 @@ fn trajectory(v: &mut Validator, t: &Spanned<RawTrajectory>) -> Option<Simulated
     let mut spec = TrajectorySpec::straight_with_turns(0.0, Geodetic::from_degrees(lat, lon, h));
     if let Some(heading) = t.heading_deg {
         spec.initial_heading_rad = heading.to_radians();
+    }
+    if let Some(k) = &t.pitch_per_accel_deg {
+        if k.get_ref().is_finite() {
+            spec.pitch_per_accel_rad = k.get_ref().to_radians();
+        } else {
+            v.report(
+                k.span(),
+                "`pitch_per_accel_deg` must be a finite angle per m/s²",
+                None,
+            );
+        }
     }
     if let Some(d) = &t.duration_s {
         let full = spec.duration_s();
@@ -442,6 +667,7 @@ fn filter(
     name: String,
     raw: Spanned<RawFilter>,
     drives: &[DriveSpec],
+    set_ids: &[String],
     cx: &Context<'_>,
 ) -> Option<FilterSpec> {
     let span = raw.span();
@@ -557,6 +783,48 @@ fn filter(
         .scale_factor
         .as_ref()
         .map_or([None, None], |s| scale_factor(v, s));
+    let runs_on: Option<Vec<String>> = f.drives.as_ref().map(|list| {
+        list.iter()
+            .filter(|d| {
+                let known = drives.iter().any(|x| x.unit == *d.get_ref());
+                if !known {
+                    let ids: Vec<&str> = drives.iter().map(|x| x.unit.as_str()).collect();
+                    v.report(
+                        d.span(),
+                        format!("no drive `{}`", d.get_ref()),
+                        Some(choices_help(d.get_ref(), &ids)),
+                    );
+                }
+                known
+            })
+            .map(|d| d.get_ref().clone())
+            .collect()
+    });
+    let (mut nhc, mut zupt) = (false, false);
+    for c in f.constraints.iter().flatten() {
+        match c.get_ref().as_str() {
+            "nhc" => nhc = true,
+            "zupt" => zupt = true,
+            other => v.report(
+                c.span(),
+                format!("unknown constraint `{other}`"),
+                Some(choices_help(other, &CONSTRAINTS)),
+            ),
+        }
+    }
+    let noise_scale = f
+        .noise_scale
+        .as_ref()
+        .map_or(Some(1.0), |k| positive_at(v, k, "`noise_scale`"))
+        .unwrap_or(1.0);
+    let tune = f.tune.as_ref().and_then(|t| tune(v, t, set_ids));
+    if let (Some(_), Some(k)) = (&tune, &f.noise_scale) {
+        v.report(
+            k.span(),
+            "`noise_scale` and `tune` exclude each other: the tuning chooses the factor",
+            None,
+        );
+    }
     let errors = match kind {
         "acf" => FilterErrors::Acf(no_correlation),
         "selected" => FilterErrors::Selected,
@@ -567,8 +835,61 @@ fn filter(
         name,
         errors,
         models_from: f.models_from.map(Spanned::into_inner),
+        drives: runs_on,
         turn_on_bias_sd,
         scale_factor,
+        noise_scale,
+        tune,
+        nhc,
+        zupt,
+    })
+}
+
+/// `tune = { noise_scale = [..], sets, share }` → the tuning of a variant: positive factors
+/// (sorted), known outage sets of `set_ids`, a share in (0, 1].
+fn tune(v: &mut Validator, t: &Spanned<RawTune>, set_ids: &[String]) -> Option<TuneSpec> {
+    let t = t.get_ref();
+    let grid = t.noise_scale.get_ref();
+    if grid.is_empty() || grid.iter().any(|k| !(k.is_finite() && *k > 0.0)) {
+        v.report(
+            t.noise_scale.span(),
+            "`tune.noise_scale` must list positive factors",
+            Some("e.g. `noise_scale = [1, 2, 5, 10, 20, 50]`".into()),
+        );
+        return None;
+    }
+    let mut noise_scales = grid.clone();
+    noise_scales.sort_by(f64::total_cmp);
+    noise_scales.dedup();
+    let share = match &t.share {
+        Some(s) if !(*s.get_ref() > 0.0 && *s.get_ref() <= 1.0) => {
+            v.report(s.span(), "`share` must lie in (0, 1]", None);
+            return None;
+        }
+        Some(s) => *s.get_ref(),
+        None => 0.9,
+    };
+    let mut ok = true;
+    let sets = t.sets.as_ref().map(|list| {
+        list.iter()
+            .map(|s| {
+                if !set_ids.contains(s.get_ref()) {
+                    ok = false;
+                    let ids: Vec<&str> = set_ids.iter().map(String::as_str).collect();
+                    v.report(
+                        s.span(),
+                        format!("no outage set `{}`", s.get_ref()),
+                        Some(choices_help(s.get_ref(), &ids)),
+                    );
+                }
+                s.get_ref().clone()
+            })
+            .collect()
+    });
+    ok.then_some(TuneSpec {
+        noise_scales,
+        sets,
+        share,
     })
 }
 
@@ -625,6 +946,11 @@ fn explicit_models(v: &mut Validator, f: &RawFilter) -> Option<[Vec<Process>; 6]
 
 /// `turn_on_bias = { gyro, accel }` → [gyro rad/s, accel m/s²].
 fn turn_on_bias(v: &mut Validator, t: &Spanned<RawTurnOnBias>) -> Option<[f64; 2]> {
+    gyro_accel_pair(v, t, true)
+}
+
+/// `{ gyro, accel }` → [gyro rad/s, accel m/s²], positive σ (`sigma`) or any finite value.
+fn gyro_accel_pair(v: &mut Validator, t: &Spanned<RawTurnOnBias>, sigma: bool) -> Option<[f64; 2]> {
     let t = t.get_ref();
     let mut out = [0.0; 2];
     let mut ok = true;
@@ -633,9 +959,14 @@ fn turn_on_bias(v: &mut Validator, t: &Spanned<RawTurnOnBias>) -> Option<[f64; 2
         (&t.accel, Dimension::ACCELERATION),
     ]) {
         match parse_quantity_as(q.get_ref(), dim) {
-            Ok(x) if x.is_finite() && x > 0.0 => *slot = x,
+            Ok(x) if x.is_finite() && (x > 0.0 || !sigma) => *slot = x,
             Ok(_) => {
-                v.report(q.span(), "a turn-on bias σ must be positive", None);
+                let what = if sigma {
+                    "a turn-on bias σ must be positive"
+                } else {
+                    "a bias correction must be finite"
+                };
+                v.report(q.span(), what, None);
                 ok = false;
             }
             Err(e) => {
@@ -647,13 +978,16 @@ fn turn_on_bias(v: &mut Validator, t: &Spanned<RawTurnOnBias>) -> Option<[f64; 2
     ok.then_some(out)
 }
 
-/// `[outages]` → the plan and the convergence time; windows are checked against the drive's
-/// `duration_s` when it is known now (simulated drives).
+/// The id of the single set of an `[outages]` table without `[[outages.set]]`.
+pub(crate) const SINGLE_SET_ID: &str = "outages";
+
+/// `[outages]` → the outage sets (the primary one first) and the convergence time; windows
+/// are checked against the drive's `duration_s` when it is known now (simulated drives).
 fn outages(
     v: &mut Validator,
     raw: Spanned<RawOutages>,
     duration: Option<f64>,
-) -> Option<(OutagePlan, f64)> {
+) -> Option<(Vec<OutageSetSpec>, f64)> {
     let o = raw.into_inner();
     let convergence = match &o.convergence_s {
         Some(c) if !(c.get_ref().is_finite() && *c.get_ref() >= 0.0) => {
@@ -667,51 +1001,171 @@ fn outages(
         Some(c) => *c.get_ref(),
         None => 0.0,
     };
-    let plan = match (o.windows_s, o.schedule) {
-        (Some(w), None) => {
-            let mut windows: Vec<OutageWindow> = Vec::new();
-            for item in w.get_ref() {
-                let [a, b] = *item.get_ref();
-                let previous_end = windows.last().map_or(f64::NEG_INFINITY, |w| w.end_s);
-                let problem = if !(a.is_finite() && b.is_finite() && a < b) {
-                    Some("an outage is [start, end] with start < end".to_owned())
-                } else if a < previous_end {
-                    Some(format!(
-                        "this outage starts before the previous one ends ({previous_end} s)"
-                    ))
-                } else if a < convergence {
-                    Some(format!(
-                        "this outage starts at {a} s, before the end of the {convergence} s convergence period"
-                    ))
-                } else {
-                    duration.filter(|d| b > *d).map(|d| {
-                        format!(
-                            "this outage ends at {b} s, after the end of the {d} s simulated drive"
-                        )
-                    })
-                };
-                match problem {
-                    Some(message) => v.report(item.span(), message, None),
-                    None => windows.push(OutageWindow {
-                        start_s: a,
-                        end_s: b,
-                    }),
+    let cx = (convergence, duration);
+    let mut sets = match o.set {
+        None => vec![OutageSetSpec {
+            id: SINGLE_SET_ID.to_owned(),
+            title: None,
+            plan: plan(v, o.windows_s, o.windows_gps_sow, o.schedule, cx, None)?,
+        }],
+        Some(list) => {
+            if let Some(x) = [
+                o.windows_s.as_ref().map(Spanned::span),
+                o.windows_gps_sow.as_ref().map(Spanned::span),
+                o.schedule.as_ref().map(Spanned::span),
+            ]
+            .into_iter()
+            .flatten()
+            .next()
+            {
+                v.report(
+                    x,
+                    "with `[[outages.set]]` every set holds its own windows or schedule",
+                    Some("move this key into a `[[outages.set]]`".into()),
+                );
+                return None;
+            }
+            let mut sets: Vec<OutageSetSpec> = Vec::new();
+            for item in list {
+                let item_span = item.span();
+                let RawOutageSet {
+                    id,
+                    title,
+                    windows_s,
+                    windows_gps_sow,
+                    schedule,
+                } = item.into_inner();
+                if sets.iter().any(|s| s.id == *id.get_ref()) {
+                    v.report(
+                        id.span(),
+                        format!("a second outage set `{}`", id.get_ref()),
+                        None,
+                    );
+                    continue;
+                }
+                if let Some(plan) = plan(
+                    v,
+                    windows_s,
+                    windows_gps_sow,
+                    schedule,
+                    cx,
+                    Some(&item_span),
+                ) {
+                    sets.push(OutageSetSpec {
+                        id: id.into_inner(),
+                        title,
+                        plan,
+                    });
                 }
             }
-            OutagePlan::Windows(windows)
-        }
-        (None, Some(s)) => OutagePlan::Schedule(schedule(v, s, convergence, duration)?),
-        (None, None) => OutagePlan::None,
-        (Some(_), Some(s)) => {
-            v.report(
-                s.span(),
-                "`[outages]` takes either `windows_s` or `schedule`, not both",
-                None,
-            );
-            return None;
+            sets
         }
     };
-    Some((plan, convergence))
+    if let Some(p) = &o.primary {
+        match sets.iter().position(|s| s.id == *p.get_ref()) {
+            Some(i) => {
+                let primary = sets.remove(i);
+                sets.insert(0, primary);
+            }
+            None => {
+                let ids: Vec<&str> = sets.iter().map(|s| s.id.as_str()).collect();
+                v.report(
+                    p.span(),
+                    format!("no outage set `{}`", p.get_ref()),
+                    Some(choices_help(p.get_ref(), &ids)),
+                );
+            }
+        }
+    }
+    if sets.is_empty() {
+        return None;
+    }
+    Some((sets, convergence))
+}
+
+/// One set's windows (in s from the start, or in GPS seconds of week) or schedule;
+/// `set_span` is that of a `[[outages.set]]` (which must define one), `None` for the single
+/// set of `[outages]` (which may define none).
+fn plan(
+    v: &mut Validator,
+    windows_s: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    windows_gps_sow: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    schedule: Option<Spanned<RawSchedule>>,
+    (convergence, duration): (f64, Option<f64>),
+    set_span: Option<&Range<usize>>,
+) -> Option<OutagePlan> {
+    let given = [
+        windows_s.as_ref().map(Spanned::span),
+        windows_gps_sow.as_ref().map(Spanned::span),
+        schedule.as_ref().map(Spanned::span),
+    ];
+    if let Some(second) = given.iter().flatten().nth(1) {
+        v.report(
+            second.clone(),
+            "an outage set takes one of `windows_s`, `windows_gps_sow` and `schedule`",
+            None,
+        );
+        return None;
+    }
+    let plan = match (windows_s, windows_gps_sow, schedule) {
+        (Some(w), None, None) => windows(v, &w, TimeOrigin::DataStart, convergence, duration),
+        (None, Some(w), None) => windows(v, &w, TimeOrigin::GpsSecondsOfWeek, 0.0, None),
+        (None, None, Some(s)) => OutagePlan::Schedule(self::schedule(v, s, convergence, duration)?),
+        (None, None, None) => match set_span {
+            Some(span) => {
+                v.report(
+                    span.clone(),
+                    "this outage set has no `windows_s`, `windows_gps_sow` or `schedule`",
+                    None,
+                );
+                return None;
+            }
+            None => OutagePlan::None,
+        },
+        _ => unreachable!("two definitions were reported above"),
+    };
+    Some(plan)
+}
+
+/// Explicit windows `[[start, end], …]` in `origin`; checked for order, and (from the start
+/// of the drive) against the convergence time and a known duration.
+fn windows(
+    v: &mut Validator,
+    w: &Spanned<Vec<Spanned<[f64; 2]>>>,
+    origin: TimeOrigin,
+    convergence: f64,
+    duration: Option<f64>,
+) -> OutagePlan {
+    let mut windows: Vec<OutageWindow> = Vec::new();
+    for item in w.get_ref() {
+        let [a, b] = *item.get_ref();
+        let previous_end = windows.last().map_or(f64::NEG_INFINITY, |w| w.end_s);
+        let problem = if !(a.is_finite() && b.is_finite() && a < b) {
+            Some("an outage is [start, end] with start < end".to_owned())
+        } else if a < previous_end {
+            Some(format!(
+                "this outage starts before the previous one ends ({previous_end} s)"
+            ))
+        } else if origin == TimeOrigin::GpsSecondsOfWeek && !(0.0..604_800.0).contains(&a) {
+            Some(format!("{a} s is not a GPS second of week (0 to 604800 s)"))
+        } else if origin == TimeOrigin::DataStart && a < convergence {
+            Some(format!(
+                "this outage starts at {a} s, before the end of the {convergence} s convergence period"
+            ))
+        } else {
+            duration.filter(|d| b > *d).map(|d| {
+                format!("this outage ends at {b} s, after the end of the {d} s simulated drive")
+            })
+        };
+        match problem {
+            Some(message) => v.report(item.span(), message, None),
+            None => windows.push(OutageWindow {
+                start_s: a,
+                end_s: b,
+            }),
+        }
+    }
+    OutagePlan::Windows { windows, origin }
 }
 
 fn schedule(
@@ -732,7 +1186,19 @@ fn schedule(
         );
         return None;
     }
-    for x in [Some(&s.start_s), s.end_margin_s.as_ref(), s.gap_s.as_ref()]
+    let (first, origin) = match (&s.start_s, &s.first_gps_sow) {
+        (Some(x), None) => (x, TimeOrigin::DataStart),
+        (None, Some(x)) => (x, TimeOrigin::GpsSecondsOfWeek),
+        _ => {
+            v.report(
+                span,
+                "a schedule takes exactly one of `start_s` (after the start of the drive) and `first_gps_sow` (GPS seconds of week)",
+                Some("e.g. `schedule = { first_gps_sow = 243298.499, length_s = 15, every_s = 45, end_margin_s = 30 }`".into()),
+            );
+            return None;
+        }
+    };
+    for x in [Some(first), s.end_margin_s.as_ref(), s.gap_s.as_ref()]
         .into_iter()
         .flatten()
     {
@@ -741,10 +1207,18 @@ fn schedule(
             return None;
         }
     }
-    let start = *s.start_s.get_ref();
-    if start < convergence {
+    let start = *first.get_ref();
+    if origin == TimeOrigin::GpsSecondsOfWeek && start >= 604_800.0 {
         v.report(
-            s.start_s.span(),
+            first.span(),
+            format!("{start} s is not a GPS second of week (0 to 604800 s)"),
+            None,
+        );
+        return None;
+    }
+    if origin == TimeOrigin::DataStart && start < convergence {
+        v.report(
+            first.span(),
             format!("the first outage starts at {start} s, before the end of the {convergence} s convergence period"),
             None,
         );
@@ -773,16 +1247,18 @@ fn schedule(
     };
     let margin = s.end_margin_s.as_ref().map_or(0.0, |m| *m.get_ref());
     if let Some(d) = duration
+        && origin == TimeOrigin::DataStart
         && start + length > d - margin
     {
         v.report(
-            s.start_s.span(),
+            first.span(),
             format!("no outage fits: the first would end at {} s, after {} s (the {d} s drive less the end margin)", start + length, d - margin),
             None,
         );
     }
     Some(OutageSchedule {
         first_start_s: start,
+        origin,
         lengths_s: vec![length],
         spacing,
         end_margin_s: margin,
@@ -792,7 +1268,9 @@ fn schedule(
 
 #[cfg(test)]
 mod tests {
+    use crate::config::pipeline::OutagePlan;
     use crate::config::{ConfigError, parse};
+    use crate::nav::outage::{Spacing, TimeOrigin};
 
     /// A unit with a simulated static log and a simulated 600 s drive, plus `extra`.
     fn pipeline(extra: &str) -> String {
@@ -1011,6 +1489,165 @@ gnss_rate_hz = 1
         assert_eq!(e.len(), 1, "{e:?}");
         assert!(e[0].0.contains("needs 3 finite components"), "{e:?}");
         assert_eq!(e[0].1, line_of(&text, "lever_arm_m"));
+    }
+
+    #[test]
+    fn outage_sets_in_gps_seconds_of_week_and_the_primary_first() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\n[outages]\nprimary = \"b\"\n\
+             [[outages.set]]\nid = \"a\"\nschedule = { first_gps_sow = 243298.499, length_s = 15, every_s = 45, end_margin_s = 30 }\n\
+             [[outages.set]]\nid = \"b\"\ntitle = \"two windows\"\nwindows_gps_sow = [[243300, 243330], [243400, 243460]]",
+        );
+        let p = parse(
+            &text,
+            "t.toml",
+            std::path::Path::new("."),
+            &Default::default(),
+        )
+        .unwrap();
+        let nav = p.navigation.unwrap();
+        let ids: Vec<&str> = nav.outage_sets.iter().map(|s| s.id.as_str()).collect();
+        assert_eq!(ids, ["b", "a"]);
+        assert_eq!(nav.outages, nav.outage_sets[0].plan);
+        match &nav.outage_sets[1].plan {
+            OutagePlan::Schedule(s) => {
+                assert_eq!(s.origin, TimeOrigin::GpsSecondsOfWeek);
+                assert_eq!(s.first_start_s, 243298.499);
+                assert_eq!(s.spacing, Spacing::Period(45.0));
+            }
+            other => panic!("{other:?}"),
+        }
+        match &nav.outage_sets[0].plan {
+            OutagePlan::Windows { windows, origin } => {
+                assert_eq!(*origin, TimeOrigin::GpsSecondsOfWeek);
+                assert_eq!(windows.len(), 2);
+                assert_eq!(windows[1].length_s(), 60.0);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn outage_set_mistakes_point_at_their_line() {
+        // An unknown primary, a set with two definitions, a second of week out of range,
+        // and a schedule with both starts.
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\n[outages]\nprimary = \"c\"\n\
+             [[outages.set]]\nid = \"a\"\nwindows_s = [[100, 130]]\nwindows_gps_sow = [[243300, 243330]]\n\
+             [[outages.set]]\nid = \"b\"\nwindows_gps_sow = [[700000, 700030]]\n\
+             [[outages.set]]\nid = \"d\"\nschedule = { start_s = 10, first_gps_sow = 5, length_s = 15, every_s = 45 }",
+        );
+        let e = errors(&text);
+        assert_eq!(e.len(), 4, "{e:?}");
+        assert!(
+            e[0].0
+                .contains("takes one of `windows_s`, `windows_gps_sow` and `schedule`"),
+            "{e:?}"
+        );
+        assert_eq!(e[0].1, line_of(&text, "windows_gps_sow = [[243300"));
+        assert!(e[1].0.contains("is not a GPS second of week"), "{e:?}");
+        assert_eq!(e[1].1, line_of(&text, "700000"));
+        assert!(e[2].0.contains("exactly one of `start_s`"), "{e:?}");
+        assert_eq!(e[2].1, line_of(&text, "first_gps_sow = 5"));
+        assert_eq!(e[3].0, "no outage set `c`");
+        assert_eq!(e[3].1, line_of(&text, "primary"));
+    }
+
+    #[test]
+    fn constraint_and_tuning_mistakes_point_at_their_line() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\nconstraints = [\"nhc\", \"zupd\"]\nnoise_scale = -2\ndrives = [\"z\"]",
+        )
+        .replace(
+            "[trajectory]",
+            "[unit.nav]\nnhc = { lever_arm_m = [1.0, 0.0], rate_hz = -1 }\nzupt = { rate_sigma = \"0.1 m/s\" }\n[trajectory]",
+        );
+        let e = errors(&text);
+        let at = |needle: &str| line_of(&text, needle);
+        let find = |m: &str| {
+            e.iter()
+                .find(|(x, _)| x.contains(m))
+                .unwrap_or_else(|| panic!("{m}: {e:?}"))
+                .1
+        };
+        assert_eq!(e.len(), 6, "{e:?}");
+        assert_eq!(
+            find("the NHC `lever_arm_m` needs 3 finite components"),
+            at("nhc =")
+        );
+        assert_eq!(find("`rate_hz` (updates per second"), at("nhc ="));
+        assert_eq!(find("is a velocity"), at("zupt ="));
+        assert_eq!(find("unknown constraint `zupd`"), at("constraints"));
+        assert_eq!(find("`noise_scale` must be positive"), at("noise_scale"));
+        assert_eq!(find("no drive `z`"), at("drives"));
+    }
+
+    #[test]
+    fn tuning_settings_resolve_and_their_mistakes_are_located() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\ntune = { noise_scale = [20, 1, 5, 5], share = 0.95 }\n\
+             [filter.b]\nerrors = \"acf\"\nnoise_scale = 2\ntune = { noise_scale = [1, 2] }\n\
+             [filter.c]\nerrors = \"acf\"\ntune = { noise_scale = [0, 2], sets = [\"x\"] }\n\
+             [filter.d]\nerrors = \"acf\"\ntune = { noise_scale = [1], sets = [\"x\"], share = 1.5 }\n\
+             [filter.e]\nerrors = \"acf\"\ntune = { noise_scale = [1], sets = [\"outages\", \"y\"] }",
+        );
+        let e = errors(&text);
+        let at = |needle: &str| line_of(&text, needle);
+        let find = |m: &str| {
+            e.iter()
+                .find(|(x, _)| x.contains(m))
+                .unwrap_or_else(|| panic!("{m}: {e:?}"))
+                .1
+        };
+        assert_eq!(e.len(), 4, "{e:?}");
+        assert_eq!(find("exclude each other"), at("noise_scale = 2"));
+        assert_eq!(find("must list positive factors"), at("[0, 2]"));
+        assert_eq!(find("must lie in (0, 1]"), at("share = 1.5"));
+        assert_eq!(find("no outage set `y`"), at("\"y\""));
+        // Valid: the factors sorted without repeats; every set when none is named.
+        let ok = pipeline(
+            "[filter.std]\nerrors = \"acf\"\ntune = { noise_scale = [20, 1, 5, 5], share = 0.95 }",
+        );
+        let f = &parsed(&ok).navigation.unwrap().filters[0];
+        let t = f.tune.as_ref().unwrap();
+        assert_eq!(
+            (
+                t.noise_scales.as_slice(),
+                t.sets.as_ref(),
+                t.share,
+                f.noise_scale
+            ),
+            ([1.0, 5.0, 20.0].as_slice(), None, 0.95, 1.0)
+        );
+    }
+
+    #[test]
+    fn constraints_and_their_settings_resolve() {
+        let text = pipeline(
+            "[filter.std]\nerrors = \"acf\"\nconstraints = [\"nhc\", \"zupt\"]\nnoise_scale = 20",
+        )
+        .replace(
+            "[trajectory]",
+            "[unit.nav]\nnhc = { vehicle_rotation_deg = [0.0, 0.09, -0.6], lever_arm_m = [-0.36, 0.0, 0.65], sigma_m_s = [0.1, 0.2], rate_hz = 0 }\n\
+             zupt = { rate_sigma = \"none\" }\nstandstill = { window_s = 1.5, gyro_sd = \"1 deg/s\" }\n[trajectory]",
+        );
+        let p = parse(
+            &text,
+            "t.toml",
+            std::path::Path::new("."),
+            &Default::default(),
+        )
+        .unwrap();
+        let f = &p.navigation.as_ref().unwrap().filters[0];
+        assert!(f.nhc && f.zupt);
+        assert_eq!(f.noise_scale, 20.0);
+        let n = &p.units[0].nav;
+        assert_eq!(n.nhc.interval_s, 0.0);
+        assert_eq!(n.nhc.sd_m_s, [0.1, 0.2]);
+        assert!((n.nhc.vehicle_rpy_rad[2] + 0.6f64.to_radians()).abs() < 1e-15);
+        assert_eq!(n.zupt.rate_sd_rad_s, None);
+        assert_eq!(n.standstill.window_s, 1.5);
+        assert!((n.standstill.gyro_sd_rad_s - 1f64.to_radians()).abs() < 1e-15);
     }
 
     #[test]

@@ -10,9 +10,10 @@ use crate::imu_log::ChannelId;
 use crate::io::imu::ImuFileSpec;
 use crate::io::position::PositionFileSpec;
 use crate::io::wv_table::WvFileSpec;
+use crate::nav::constraints::{NhcOptions, StandstillOptions, ZuptOptions};
 use crate::nav::error_model::ScaleFactorOptions;
 use crate::nav::mechanization::NavState;
-use crate::nav::outage::{OutageSchedule, OutageWindow};
+use crate::nav::outage::{OutageSchedule, OutageWindow, TimeOrigin};
 use crate::sim::calibration::CalibrationRunSpec;
 use crate::sim::static_log::StaticSpec;
 use crate::sim::trajectory::TrajectorySpec;
@@ -391,14 +392,28 @@ pub struct UnitNavSpec {
     pub lever_arm_b_m: [f64; 3],
     /// Position σ north, east, down [m] of fixes without their own.
     pub gnss_sd_ned_m: [f64; 3],
+    /// Use `gnss_sd_ned_m` for every fix, ignoring the σ in the GNSS file.
+    pub gnss_sd_from_config: bool,
+    /// GNSS-to-IMU time alignment tolerance [s].
+    pub time_tolerance_s: f64,
     /// Also update with the fixes' velocities.
     pub velocity_update: bool,
     /// Initial attitude σ roll, pitch, yaw [rad].
     pub attitude_sd_rad: [f64; 3],
-    /// Speed above which the vehicle counts as moving [m/s].
+    /// Speed above which the vehicle counts as moving [m/s] (the heading's GNSS velocity).
     pub moving_speed_m_s: f64,
+    /// Speed above which the vehicle is no longer at rest [m/s] (the end of the levelling).
+    pub rest_speed_m_s: f64,
     /// An explicit start; `None`: the automatic initialisation.
     pub initial: Option<InitialState>,
+    /// A known bias [gyro rad/s, accel m/s²] removed from every axis before filtering.
+    pub bias_correction: Option<[f64; 2]>,
+    /// The NHC of the variants that ask for it.
+    pub nhc: NhcOptions,
+    /// The ZUPT/ZARU of the variants that ask for it.
+    pub zupt: ZuptOptions,
+    /// The standstill detector of the ZUPT.
+    pub standstill: StandstillOptions,
     /// The start procedure; `None`: the default of the drive's kind
     /// ([`StartSpec::default_for`]).
     pub start: Option<StartSpec>,
@@ -450,14 +465,39 @@ impl Default for UnitNavSpec {
         Self {
             lever_arm_b_m: [0.0; 3],
             gnss_sd_ned_m: [1.0, 1.0, 2.0],
+            gnss_sd_from_config: false,
+            time_tolerance_s: 1e-3,
             velocity_update: false,
             attitude_sd_rad: [1f64.to_radians(), 1f64.to_radians(), 3f64.to_radians()],
             moving_speed_m_s: 1.0,
+            rest_speed_m_s: 0.1,
             initial: None,
             start: None,
+            bias_correction: None,
+            nhc: DEFAULT_NHC,
+            zupt: DEFAULT_ZUPT,
+            standstill: StandstillOptions::default(),
         }
     }
 }
+
+/// The NHC without `[unit.nav] nhc`: body = vehicle frame, the constraint at the IMU,
+/// σ 0.1 m/s on both axes, 10 updates per second.
+pub const DEFAULT_NHC: NhcOptions = NhcOptions {
+    vehicle_rpy_rad: [0.0; 3],
+    lever_b_m: [0.0; 3],
+    sd_m_s: [0.1, 0.1],
+    interval_s: 0.1,
+};
+
+/// The ZUPT without `[unit.nav] zupt`: velocity σ 0.02 m/s, ZARU σ 0.1 deg/s (the mean
+/// rate over the 0.1 s between updates of a car whose engine shakes the IMU by ±1 deg/s is
+/// not better known: drive0708's heading drifts with 0.01 deg/s), 10 updates per second.
+pub const DEFAULT_ZUPT: ZuptOptions = ZuptOptions {
+    vel_sd_m_s: 0.02,
+    rate_sd_rad_s: Some(0.1 * std::f64::consts::PI / 180.0),
+    interval_s: 0.1,
+};
 
 /// A start given in the pipeline.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -504,10 +544,42 @@ pub struct FilterSpec {
     pub errors: FilterErrors,
     /// The unit whose results supply the models; `None`: the drive's unit.
     pub models_from: Option<String>,
+    /// The drives (unit ids) the variant runs on; `None`: every drive.
+    pub drives: Option<Vec<String>>,
     /// Turn-on bias σ (gyro [rad/s], accel [m/s²]), one random constant per channel.
     pub turn_on_bias_sd: Option<[f64; 2]>,
     /// Scale-factor states of the gyros and of the accelerometers.
     pub scale_factor: [Option<ScaleFactorOptions>; 2],
+    /// Factor on the σ of the sensor states' driving noise
+    /// ([`crate::nav::error_model::ErrorModel::scale_sensor_noise`]).
+    pub noise_scale: f64,
+    /// Choose the factor by the consistency tuning instead (`noise_scale` is then 1).
+    pub tune: Option<TuneSpec>,
+    /// Apply the unit's NHC.
+    pub nhc: bool,
+    /// Apply the unit's ZUPT (and ZARU) in detected standstills.
+    pub zupt: bool,
+}
+
+/// The consistency tuning of a variant ([`crate::nav::tuning`]): the smallest factor of
+/// `noise_scales` whose runs on the outage sets `sets` are not overconfident.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TuneSpec {
+    /// The factors tried, increasing.
+    pub noise_scales: Vec<f64>,
+    /// The outage sets the factor is chosen on; `None`: every set.
+    pub sets: Option<Vec<String>>,
+    /// The share of the outage epochs inside 3σ horizontally every tuning set must reach.
+    pub share: f64,
+}
+
+impl FilterSpec {
+    /// Whether the variant runs on drive `unit` (its `drives`, default every drive).
+    pub fn runs_on(&self, unit: &str) -> bool {
+        self.drives
+            .as_ref()
+            .is_none_or(|d| d.iter().any(|x| x == unit))
+    }
 }
 
 /// How outages are placed.
@@ -515,10 +587,22 @@ pub struct FilterSpec {
 pub enum OutagePlan {
     /// No outage.
     None,
-    /// Windows in s from the start of the drive.
-    Windows(Vec<OutageWindow>),
+    /// Windows in s from the start of the drive, or in GPS seconds of week.
+    Windows {
+        windows: Vec<OutageWindow>,
+        origin: TimeOrigin,
+    },
     /// A schedule over the drive.
     Schedule(OutageSchedule),
+}
+
+/// One named outage set (`[[outages.set]]`, or the single set of `[outages]`, id
+/// `outages`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OutageSetSpec {
+    pub id: String,
+    pub title: Option<String>,
+    pub plan: OutagePlan,
 }
 
 /// A simulated drive (`[trajectory]`).
@@ -560,7 +644,32 @@ pub struct NavigationSpec {
     pub simulated: Option<SimulatedDrive>,
     /// In name order.
     pub filters: Vec<FilterSpec>,
+    /// The primary outage set's plan (what a single-set view evaluates).
     pub outages: OutagePlan,
+    /// Every outage set, the primary one first.
+    pub outage_sets: Vec<OutageSetSpec>,
     /// No outage starts earlier than this after the start of the drive [s].
     pub convergence_s: f64,
+}
+
+impl NavigationSpec {
+    /// The variant that is `f` without its land-vehicle constraints (same settings
+    /// otherwise), if `f` has constraints and the pipeline has it.
+    pub fn unconstrained_twin(&self, f: &FilterSpec) -> Option<&FilterSpec> {
+        if !(f.nhc || f.zupt) {
+            return None;
+        }
+        let bare = FilterSpec {
+            name: String::new(),
+            nhc: false,
+            zupt: false,
+            ..f.clone()
+        };
+        self.filters.iter().find(|g| {
+            FilterSpec {
+                name: String::new(),
+                ..(*g).clone()
+            } == bare
+        })
+    }
 }

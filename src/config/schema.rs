@@ -102,6 +102,10 @@ pub(crate) struct RawTrajectory {
     pub start: Option<Spanned<[f64; 3]>>,
     /// Initial heading [deg from north].
     pub heading_deg: Option<f64>,
+    /// Body pitch per longitudinal acceleration (squat and dive) [deg per m/s²] (default the
+    /// preset's 0.573, i.e. 0.01 rad per m/s²; 0 keeps the body along its velocity, so a
+    /// non-holonomic constraint holds exactly).
+    pub pitch_per_accel_deg: Option<Spanned<f64>>,
     pub seed: Option<u64>,
     /// A unit whose (calibrated) static log supplies the IMU noise.
     pub noise_from: Option<Spanned<String>>,
@@ -113,18 +117,36 @@ pub(crate) struct RawTrajectory {
 pub(crate) struct RawUnitNav {
     /// GNSS antenna in body FRD relative to the IMU [m].
     pub lever_arm_m: Option<Spanned<Vec<f64>>>,
-    /// σ north, east, down [m] of fixes that carry none.
+    /// σ north, east, down [m] of fixes that carry none (or of every fix, see
+    /// `gnss_sigma_source`).
     pub gnss_sigma_m: Option<Spanned<[f64; 3]>>,
+    /// `"file"` (default: a fix's own σ when it has one) or `"config"` (`gnss_sigma_m` for
+    /// every fix).
+    pub gnss_sigma_source: Option<Spanned<String>>,
+    /// Largest distance of a GNSS epoch from an IMU epoch at which it is applied there
+    /// instead of splitting the IMU interval [s] (default 0.001, KF-GINS).
+    pub time_tolerance_s: Option<Spanned<f64>>,
     /// Also update with the GNSS velocities.
     pub velocity_update: Option<bool>,
     /// Initial attitude σ roll, pitch, yaw [deg] (default [1, 1, 3]).
     pub attitude_sd_deg: Option<Spanned<[f64; 3]>>,
     /// Speed above which the vehicle counts as moving [m/s] (default 1).
     pub moving_speed_m_s: Option<Spanned<f64>>,
+    /// Speed above which the vehicle is no longer at rest [m/s] (default 0.1).
+    pub rest_speed_m_s: Option<Spanned<f64>>,
     /// An explicit start instead of the automatic one.
     pub initial: Option<Spanned<RawInitial>>,
     /// The start procedure: `{ attitude = "level" | "truth", gyro_bias = "rest" | "none" }`.
     pub start: Option<Spanned<RawStart>>,
+    /// A known bias removed from every axis of the dynamic log before filtering, e.g. a data
+    /// set's nominal static bias: `{ gyro = "3 deg/s", accel = "50 mg" }`.
+    pub bias_correction: Option<Spanned<RawTurnOnBias>>,
+    /// The non-holonomic constraint of the variants that ask for it.
+    pub nhc: Option<Spanned<RawNhc>>,
+    /// The zero-velocity (and zero-rate) update of the variants that ask for it.
+    pub zupt: Option<Spanned<RawZupt>>,
+    /// The standstill detector the ZUPT uses.
+    pub standstill: Option<Spanned<RawStandstill>>,
 }
 
 /// `start = { attitude = "level", gyro_bias = "rest" }`.
@@ -136,6 +158,43 @@ pub(crate) struct RawStart {
     pub attitude: Option<Spanned<String>>,
     /// `"rest"` (the rest-mean gyro bias removed before filtering) or `"none"`.
     pub gyro_bias: Option<Spanned<String>>,
+}
+
+/// `nhc = { vehicle_rotation_deg, lever_arm_m, sigma_m_s, rate_hz }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawNhc {
+    /// ZYX Euler angles (roll, pitch, yaw) of the vehicle frame in the body frame [deg].
+    pub vehicle_rotation_deg: Option<Spanned<[f64; 3]>>,
+    /// The constrained point (rear axle) in body FRD relative to the IMU [m].
+    pub lever_arm_m: Option<Spanned<Vec<f64>>>,
+    /// σ of the lateral and the vertical velocity [m/s].
+    pub sigma_m_s: Option<Spanned<[f64; 2]>>,
+    /// Updates per second (0: every IMU epoch).
+    pub rate_hz: Option<Spanned<f64>>,
+}
+
+/// `zupt = { velocity_sigma_m_s, rate_sigma, rate_hz }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawZupt {
+    pub velocity_sigma_m_s: Option<Spanned<f64>>,
+    /// σ of the zero-angular-rate update, e.g. `"0.02 deg/s"`, or `"none"` for no ZARU.
+    pub rate_sigma: Option<Spanned<String>>,
+    pub rate_hz: Option<Spanned<f64>>,
+}
+
+/// `standstill = { smoothing_s, window_s, accel_sd, gyro_sd, min_duration_s }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStandstill {
+    pub smoothing_s: Option<Spanned<f64>>,
+    pub window_s: Option<Spanned<f64>>,
+    /// Threshold on the σ of the smoothed specific force, e.g. `"0.08 m/s^2"`.
+    pub accel_sd: Option<Spanned<String>>,
+    /// Threshold on the σ of the smoothed angular rate, e.g. `"0.5 deg/s"`.
+    pub gyro_sd: Option<Spanned<String>>,
+    pub min_duration_s: Option<Spanned<f64>>,
 }
 
 /// `initial = { time_s, position = [lat deg, lon deg, h m], velocity_ned_m_s, rpy_deg }`.
@@ -156,12 +215,21 @@ pub(crate) struct RawFilter {
     pub errors: Spanned<String>,
     /// The unit whose results supply the models (default: the drive's unit).
     pub models_from: Option<Spanned<String>>,
+    /// The drives (unit ids) this variant runs on (default: every drive).
+    pub drives: Option<Vec<Spanned<String>>>,
     /// Random-constant turn-on bias σ per sensor type.
     pub turn_on_bias: Option<Spanned<RawTurnOnBias>>,
     /// Scale-factor states per sensor type.
     pub scale_factor: Option<Spanned<RawScaleFactor>>,
     /// `"constant"` (default) or `"tentative"`: what an ACF fit without correlation gives.
     pub no_correlation: Option<Spanned<String>>,
+    /// Land-vehicle constraints: any of `"nhc"`, `"zupt"` (settings in `[unit.nav]`).
+    pub constraints: Option<Vec<Spanned<String>>>,
+    /// Factor on the σ of the sensor states' driving noise (default 1; the consistency
+    /// tuning's knob).
+    pub noise_scale: Option<Spanned<f64>>,
+    /// Choose `noise_scale` by the consistency tuning instead.
+    pub tune: Option<Spanned<RawTune>>,
     /// Explicit models (`errors = "explicit"`), the keys of a simulated axis without `bias`:
     /// per sensor, or per axis (`gyro_x`, …; these win over the sensor's).
     pub gyro: Option<Spanned<RawAxisModel>>,
@@ -188,6 +256,18 @@ impl RawFilter {
     }
 }
 
+/// `tune = { noise_scale = [1, 2, 5, 10, 20], sets = ["15s"], share = 0.9 }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTune {
+    /// The factors to try.
+    pub noise_scale: Spanned<Vec<f64>>,
+    /// The outage sets the factor is chosen on (default: every set).
+    pub sets: Option<Vec<Spanned<String>>>,
+    /// Share of the outage epochs inside 3σ horizontally each set must reach (default 0.9).
+    pub share: Option<Spanned<f64>>,
+}
+
 /// `scale_factor = { gyro_ppm = 1000, accel_ppm = 1000, tau_s = 3600 }`: one state per axis of
 /// each sensor given, σ in ppm, a Gauss–Markov of correlation time `tau_s` or else constant.
 #[derive(Debug, Clone, Deserialize)]
@@ -212,16 +292,37 @@ pub(crate) struct RawTurnOnBias {
 pub(crate) struct RawOutages {
     /// `[[start, end], …]` [s from the start of the drive].
     pub windows_s: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    /// `[[start, end], …]` [GPS seconds of week].
+    pub windows_gps_sow: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
     pub schedule: Option<Spanned<RawSchedule>>,
     /// No outage starts earlier than this after the start of the drive [s] (default 0).
     pub convergence_s: Option<Spanned<f64>>,
+    /// `[[outages.set]]`: several named outage sets instead of one.
+    pub set: Option<Vec<Spanned<RawOutageSet>>>,
+    /// The `id` of the set shown where only one is (default: the first).
+    pub primary: Option<Spanned<String>>,
 }
 
-/// `schedule = { start_s, length_s, every_s | gap_s, end_margin_s, count }`.
+/// `[[outages.set]]`: one named set of windows.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOutageSet {
+    pub id: Spanned<String>,
+    /// A caption, e.g. "15 s outages every 45 s".
+    pub title: Option<String>,
+    pub windows_s: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    pub windows_gps_sow: Option<Spanned<Vec<Spanned<[f64; 2]>>>>,
+    pub schedule: Option<Spanned<RawSchedule>>,
+}
+
+/// `schedule = { start_s | first_gps_sow, length_s, every_s | gap_s, end_margin_s, count }`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSchedule {
-    pub start_s: Spanned<f64>,
+    /// First start [s after the start of the drive].
+    pub start_s: Option<Spanned<f64>>,
+    /// First start [GPS seconds of week].
+    pub first_gps_sow: Option<Spanned<f64>>,
     pub length_s: Spanned<f64>,
     /// Start-to-start period [s].
     pub every_s: Option<Spanned<f64>>,

@@ -57,6 +57,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, UnitQuaternion, Vect
 use serde::{Deserialize, Serialize};
 
 use super::attitude::{quat_from_rotvec, skew};
+use super::constraints::{ConstraintOptions, StandstillInterval};
 use super::earth::{
     Geodetic, WGS84_OMEGA_IE_RAD_S, normal_gravity_from_sin2, radii, radii_from_sin,
 };
@@ -106,6 +107,8 @@ pub struct EkfConfig {
     pub time_tolerance_s: f64,
     /// What to record.
     pub output: OutputOptions,
+    /// Land-vehicle constraints (NHC, ZUPT/ZARU), applied with and without GNSS.
+    pub constraints: ConstraintOptions,
 }
 
 impl Default for EkfConfig {
@@ -117,6 +120,7 @@ impl Default for EkfConfig {
             vel_sd_ned_m_s: [0.1, 0.1, 0.1],
             time_tolerance_s: 1e-3,
             output: OutputOptions::default(),
+            constraints: ConstraintOptions::default(),
         }
     }
 }
@@ -240,6 +244,35 @@ pub struct UpdateRecord {
     pub nis: f64,
 }
 
+/// A measurement linearised at the current estimate: the innovation (predicted minus
+/// measured value), the Jacobian of the prediction with respect to the navigation errors
+/// (δr, δv, φ) and to the residual error of each sensor channel (gyro x, y, z, accel x, y, z;
+/// a channel's column is spread over its states by their coefficients: 1 for a bias, the
+/// rate for a scale factor), and the σ of each row (R = diag(σ²)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement<const M: usize> {
+    pub innovation: SVector<f64, M>,
+    pub h_nav: SMatrix<f64, M, 9>,
+    pub h_channel: SMatrix<f64, M, 6>,
+    pub sd: SVector<f64, M>,
+}
+
+/// How many constraint updates a run applied.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ConstraintCounts {
+    pub nhc: usize,
+    pub zupt: usize,
+    pub zaru: usize,
+}
+
+impl std::ops::AddAssign for ConstraintCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.nhc += o.nhc;
+        self.zupt += o.zupt;
+        self.zaru += o.zaru;
+    }
+}
+
 /// A filter run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EkfSolution {
@@ -247,6 +280,8 @@ pub struct EkfSolution {
     pub updates: Vec<UpdateRecord>,
     /// Fixes not used because they fell inside an outage window.
     pub withheld_fixes: usize,
+    /// Constraint updates applied.
+    pub constraint_updates: ConstraintCounts,
 }
 
 /// The covariance in blocks: navigation (9 × 9), cross (9 × m, by columns), sensor (m × m,
@@ -263,6 +298,12 @@ impl Covariance {
     fn to_dense(&self) -> DMatrix<f64> {
         let n = NAV_STATES + self.m;
         let mut p = DMatrix::zeros(n, n);
+        self.fill_dense(&mut p);
+        p
+    }
+
+    /// Writes the full matrix into `p` (n × n).
+    fn fill_dense(&self, p: &mut DMatrix<f64>) {
         p.view_mut((0, 0), (9, 9)).copy_from(&self.a);
         for (j, col) in self.b.iter().enumerate() {
             for i in 0..9 {
@@ -275,7 +316,6 @@ impl Covariance {
                 p[(9 + i, 9 + j)] = self.s[j * self.m + i];
             }
         }
-        p
     }
 
     fn assign_dense(&mut self, p: &DMatrix<f64>) {
@@ -323,9 +363,16 @@ pub struct Ekf {
     prev: Option<ImuIncrement>,
     /// Compensated body rate of the last interval [rad/s].
     last_rate_b: Vector3<f64>,
-    // Scratch buffers of the propagation.
+    /// Sum of the compensated Δθ [rad] and of Δt [s] since the last constraint update.
+    rate_sum_rad: Vector3<f64>,
+    rate_dt_s: f64,
+    /// Earliest times of the next NHC and ZUPT updates [s].
+    next_nhc_s: f64,
+    next_zupt_s: f64,
+    // Scratch buffers of the propagation and the update.
     u: Vec<f64>,
     y: Vec<Vec9>,
+    dense: DMatrix<f64>,
 }
 
 impl Ekf {
@@ -368,6 +415,10 @@ impl Ekf {
                 config.output.interval_s
             )));
         }
+        config
+            .constraints
+            .validate()
+            .map_err(|e| EkfError::Config(e.to_string()))?;
         if config.lever_arm_b_m.iter().any(|x| !x.is_finite())
             || !time_s.is_finite()
             || !nav_is_finite(&init.state)
@@ -442,8 +493,13 @@ impl Ekf {
             },
             prev: None,
             last_rate_b: Vector3::zeros(),
+            rate_sum_rad: Vector3::zeros(),
+            rate_dt_s: 0.0,
+            next_nhc_s: f64::NEG_INFINITY,
+            next_zupt_s: f64::NEG_INFINITY,
             u: vec![0.0; 6 * m],
             y: vec![Vec9::zeros(); m],
+            dense: DMatrix::zeros(NAV_STATES + m, NAV_STATES + m),
         })
     }
 
@@ -535,6 +591,8 @@ impl Ekf {
         for &(d, s) in &self.ramps {
             self.x[d] += dt * self.x[s];
         }
+        self.rate_sum_rad += cur.dtheta_rad;
+        self.rate_dt_s += dt;
         self.prev = Some(cur);
         self.last_rate_b = w_b;
         self.time_s = raw.time_s;
@@ -786,8 +844,15 @@ impl Ekf {
         h_nav
             .fixed_view_mut::<3, 3>(0, ATT)
             .copy_from(&skew(&lever));
-        let r = Matrix3::from_diagonal(&Vector3::from(sd.map(|s| s * s)));
-        let nis = self.update(&z, &h_nav, None, &r, fix.time_s)?;
+        let nis = self.update(
+            &Measurement {
+                innovation: z,
+                h_nav,
+                h_channel: SMatrix::zeros(),
+                sd: Vector3::from(sd),
+            },
+            fix.time_s,
+        )?;
         Ok(UpdateRecord {
             time_s: fix.time_s,
             epoch,
@@ -817,66 +882,146 @@ impl Ekf {
                 reason: format!("velocity {vel_ned_m_s:?} ± {sd_ned_m_s:?} m/s is not valid"),
             });
         }
-        let (v_ant, h_nav, h6) =
+        let (v_ant, h_nav, h_channel) =
             antenna_velocity(&self.nav, &self.last_rate_b, &self.config.lever_arm_b_m);
-        let z = v_ant - Vector3::from(vel_ned_m_s);
-        let r = Matrix3::from_diagonal(&Vector3::from(sd_ned_m_s.map(|s| s * s)));
-        self.update(&z, &h_nav, Some(&h6), &r, time_s)
+        self.update(
+            &Measurement {
+                innovation: v_ant - Vector3::from(vel_ned_m_s),
+                h_nav,
+                h_channel,
+                sd: Vector3::from(sd_ned_m_s),
+            },
+            time_s,
+        )
     }
 
-    /// Joseph-form update with innovation `z` = H δx + noise, H = [h_nav, h6 T], and
-    /// feedback; returns the NIS.
-    fn update(
-        &mut self,
-        z: &Vector3<f64>,
-        h_nav: &SMatrix<f64, 3, 9>,
-        h6: Option<&SMatrix<f64, 3, 6>>,
-        r: &Matrix3<f64>,
-        time_s: f64,
-    ) -> Result<f64, EkfError> {
+    /// The mean compensated body rate since the last constraint update [rad/s] (the last
+    /// interval's rate if none has passed).
+    fn mean_rate_since_constraint(&self) -> Vector3<f64> {
+        if self.rate_dt_s > 0.0 {
+            self.rate_sum_rad / self.rate_dt_s
+        } else {
+            self.last_rate_b
+        }
+    }
+
+    /// The land-vehicle constraints due at the filter time (see
+    /// [`crate::nav::constraints`]): inside a standstill (`standstill`) the ZUPT and, if
+    /// configured, the ZARU; otherwise the NHC; each at most once per its interval. Returns
+    /// which were applied.
+    ///
+    /// # Errors
+    /// As [`Ekf::update_position`].
+    pub fn apply_constraints(&mut self, standstill: bool) -> Result<ConstraintCounts, EkfError> {
+        let mut done = ConstraintCounts::default();
+        let now = self.time_s;
+        let tol = self.config.time_tolerance_s;
+        let c = self.config.constraints;
+        let w_b = self.mean_rate_since_constraint();
+        if standstill && let Some(z) = c.zupt {
+            if now + tol >= self.next_zupt_s {
+                let m = super::constraints::zero_velocity(&self.nav, z.vel_sd_m_s);
+                self.update(&m, now)?;
+                done.zupt += 1;
+                if let Some(sd) = z.rate_sd_rad_s {
+                    let m = super::constraints::zero_rate(&self.nav, &w_b, sd);
+                    self.update(&m, now)?;
+                    done.zaru += 1;
+                }
+                self.next_zupt_s = now + z.interval_s;
+            }
+        } else if let Some(n) = c.nhc
+            && now + tol >= self.next_nhc_s
+        {
+            let m = super::constraints::nhc(&self.nav, &w_b, &n);
+            self.update(&m, now)?;
+            done.nhc += 1;
+            self.next_nhc_s = now + n.interval_s;
+        }
+        if done != ConstraintCounts::default() {
+            self.rate_sum_rad = Vector3::zeros();
+            self.rate_dt_s = 0.0;
+        }
+        Ok(done)
+    }
+
+    /// Joseph-form update with the linearised measurement `m` (innovation = H δx + noise,
+    /// H = [h_nav, h_channel T], R = diag(σ²)) and feedback; returns the NIS.
+    ///
+    /// Evaluated without dense products: with U = P Hᵀ over the non-zero columns of H,
+    /// S = H U + R, K = U S⁻¹, L Hᵀ = U − K (S − R) for L = (I − KH) P, the Joseph form
+    /// P⁺ = (I − KH) P (I − KH)ᵀ + K R Kᵀ = P − K Uᵀ − (L Hᵀ) Kᵀ + K R Kᵀ costs O(n² M) for
+    /// n states; its upper triangle is computed and mirrored.
+    fn update<const M: usize>(&mut self, m: &Measurement<M>, time_s: f64) -> Result<f64, EkfError> {
         let epoch = self.epoch;
+        let diverged = |reason: String| EkfError::Divergence {
+            epoch,
+            time_s,
+            reason,
+        };
         let n = self.model.n_states();
-        let mut h = DMatrix::<f64>::zeros(3, n);
-        h.view_mut((0, 0), (3, 9)).copy_from(h_nav);
-        if let Some(h6) = h6 {
-            for j in 0..self.cov.m {
-                let k = self.coef[j];
-                if k != 0.0 {
-                    let col = h6.column(self.channel[j]) * k;
-                    h.view_mut((0, 9 + j), (3, 1)).copy_from(&col);
+        // The non-zero columns of H.
+        let mut cols: Vec<(usize, SVector<f64, M>)> = Vec::with_capacity(n);
+        for j in 0..NAV_STATES {
+            let c = m.h_nav.column(j).into_owned();
+            if c.iter().any(|x| *x != 0.0) {
+                cols.push((j, c));
+            }
+        }
+        for j in 0..self.cov.m {
+            let k = self.coef[j];
+            if k != 0.0 {
+                let c = m.h_channel.column(self.channel[j]) * k;
+                if c.iter().any(|x| *x != 0.0) {
+                    cols.push((NAV_STATES + j, c));
                 }
             }
         }
-        let p = self.cov.to_dense();
-        let pht = &p * h.transpose();
-        let s = &h * &pht + DMatrix::from_column_slice(3, 3, r.as_slice());
-        let Some(chol) = s.clone().cholesky() else {
-            return Err(EkfError::Divergence {
-                epoch,
-                time_s,
-                reason: format!("innovation covariance is not positive definite: {s}"),
-            });
+        self.cov.fill_dense(&mut self.dense);
+        let p = &self.dense;
+        let u: Vec<SVector<f64, M>> = (0..n)
+            .map(|i| {
+                cols.iter().fold(SVector::<f64, M>::zeros(), |acc, (c, h)| {
+                    acc + h * p[(i, *c)]
+                })
+            })
+            .collect();
+        let r = SMatrix::<f64, M, M>::from_diagonal(&m.sd.map(|s| s * s));
+        let mut s = r;
+        for (c, h) in &cols {
+            s += h * u[*c].transpose();
+        }
+        let s = (s + s.transpose()) * 0.5;
+        let Some(chol) = s.cholesky() else {
+            return Err(diverged(format!(
+                "innovation covariance is not positive definite: {s}"
+            )));
         };
-        let z = DVector::from_column_slice(z.as_slice());
-        // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ.
-        let k = chol.solve(&pht.transpose()).transpose();
-        let nis = z.dot(&chol.solve(&z));
-        let dx = &k * &z;
-        // Joseph form: L = P − K (H P); P = L − (L Hᵀ) Kᵀ + K R Kᵀ.
-        let l = &p - &k * pht.transpose();
-        let rk = DMatrix::from_column_slice(3, 3, r.as_slice()) * k.transpose();
-        let mut p_new = &l - (&l * h.transpose()) * k.transpose() + &k * rk;
-        let p_sym = (&p_new + p_new.transpose()) * 0.5;
-        p_new = p_sym;
-        self.cov.assign_dense(&p_new);
+        let s_inv = chol.inverse();
+        let k: Vec<SVector<f64, M>> = u.iter().map(|ui| s_inv * ui).collect();
+        let s_minus_r = s - r;
+        let lh: Vec<SVector<f64, M>> = u
+            .iter()
+            .zip(&k)
+            .map(|(ui, ki)| ui - s_minus_r * ki)
+            .collect();
+        let rd = m.sd.map(|x| x * x);
+        let p = &mut self.dense;
+        for i in 0..n {
+            for j in i..n {
+                let rk = k[j].component_mul(&rd);
+                let v = p[(i, j)] - k[i].dot(&u[j]) - lh[i].dot(&k[j]) + k[i].dot(&rk);
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        self.cov.assign_dense(&self.dense);
+        let nis = m.innovation.dot(&(s_inv * m.innovation));
+        let dx = DVector::from_iterator(n, k.iter().map(|ki| ki.dot(&m.innovation)));
         self.feedback(&dx);
         self.check(epoch, time_s)?;
         if !nis.is_finite() {
-            return Err(EkfError::Divergence {
-                epoch,
-                time_s,
-                reason: "innovation is not finite".into(),
-            });
+            return Err(diverged("innovation is not finite".into()));
         }
         Ok(nis)
     }
@@ -1116,7 +1261,7 @@ impl FixQueue<'_> {
 /// the first increment (which only serves as the previous increment of the first step, as
 /// in [`crate::nav::mechanization::run_increments`]), with the GNSS fixes of `gnss` (in
 /// increasing time) except those inside `outages`. Fixes before the first increment are
-/// ignored.
+/// ignored. No constraint is applied at standstill (see [`run_aided`]).
 ///
 /// # Errors
 /// See [`EkfError`]; the error names the IMU epoch and time where the run stopped.
@@ -1127,6 +1272,25 @@ pub fn run(
     increments: &[ImuIncrement],
     gnss: &PositionLog,
     outages: &[OutageWindow],
+) -> Result<EkfSolution, EkfError> {
+    run_aided(model, config, init, increments, gnss, outages, &[])
+}
+
+/// [`run`] with the standstill intervals `standstill` (in increasing time, e.g. from
+/// [`crate::nav::constraints::detect_standstill`]) for the ZUPT/ZARU of
+/// `config.constraints`; the NHC applies outside them. Constraints are applied at IMU epochs
+/// after any GNSS update there, inside outages too.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_aided(
+    model: &ErrorModel,
+    config: &EkfConfig,
+    init: &Initialisation,
+    increments: &[ImuIncrement],
+    gnss: &PositionLog,
+    outages: &[OutageWindow],
+    standstill: &[StandstillInterval],
 ) -> Result<EkfSolution, EkfError> {
     let Some(first) = increments.first() else {
         return Err(EkfError::Config("no IMU increments".into()));
@@ -1174,7 +1338,19 @@ pub fn run(
         }
     };
 
+    let mut counts = ConstraintCounts::default();
+    let mut still = 0;
+    let mut constrain = |ekf: &mut Ekf| -> Result<(), EkfError> {
+        let t = ekf.time_s();
+        while standstill.get(still).is_some_and(|s| s.end_s < t) {
+            still += 1;
+        }
+        let at_rest = standstill.get(still).is_some_and(|s| s.contains(t));
+        counts += ekf.apply_constraints(at_rest)?;
+        Ok(())
+    };
     let updated = queue.apply_due(&mut ekf)?;
+    constrain(&mut ekf)?;
     emit(&ekf, updated, increments.len() == 1, &mut epochs);
     for (k, raw) in increments.iter().enumerate().skip(1) {
         let mut cur = *raw;
@@ -1193,12 +1369,14 @@ pub fn run(
         }
         ekf.propagate_inner(&cur, k)?;
         updated |= queue.apply_due(&mut ekf)?;
+        constrain(&mut ekf)?;
         emit(&ekf, updated, k + 1 == increments.len(), &mut epochs);
     }
     Ok(EkfSolution {
         epochs,
         updates: queue.updates,
         withheld_fixes: queue.withheld,
+        constraint_updates: counts,
     })
 }
 
@@ -1229,6 +1407,7 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
 
     use crate::nav::attitude::rotvec_from_quat;
+    use crate::nav::constraints::NhcOptions;
     use crate::nav::error_model::{
         CHANNELS, LayoutOptions, ScaleFactorOptions, first_order_approximation,
     };
@@ -1283,6 +1462,69 @@ mod tests {
         (model, turn_on)
     }
 
+    /// `spec` at 200 Hz with the true model on every axis (turn-on biases drawn from `rng`),
+    /// 1 Hz GNSS with σ 0.5, 0.5, 1.0 m at `lever` [m]: the drive, its increments and a
+    /// perturbed start.
+    fn simulated(
+        spec: &TrajectorySpec,
+        lever: [f64; 3],
+        seed: u64,
+        rng: &mut ChaCha8Rng,
+    ) -> (SimulatedDrive, Vec<ImuIncrement>, Initialisation) {
+        let axes = drawn_axes(rng);
+        let gnss = GnssSpec {
+            rate_hz: 1.0,
+            sd_ned_m: [0.5, 0.5, 1.0],
+            vel_sd_ned_m_s: None,
+            lever_arm_b_m: lever,
+            seed,
+        };
+        let drive = simulate_drive(
+            spec,
+            &ImuSampling::uniform(200.0),
+            ImuErrors::Model { axes: &axes, seed },
+            &gnss,
+        )
+        .unwrap();
+        let increments = increments_from_log(&drive.imu).unwrap();
+        let init = perturbed_initialisation(&drive.truth[0].state, rng);
+        (drive, increments, init)
+    }
+
+    /// Three 60 s outages after 10 min of convergence, each over a turn.
+    fn three_outages() -> Vec<OutageWindow> {
+        [(610.0, 670.0), (1020.0, 1080.0), (1390.0, 1450.0)]
+            .map(|(a, b)| OutageWindow::new(a, b).unwrap())
+            .into()
+    }
+
+    /// The true-model (39-state) layout: the true models plus turn-on bias states.
+    fn true_layout() -> ErrorModel {
+        let models: [Vec<Process>; 6] = std::array::from_fn(|c| true_model(c).0);
+        ErrorModel::new(
+            &models,
+            DT,
+            &LayoutOptions::with_turn_on_bias(30.0 * DEG_H, 3000.0 * UG),
+        )
+        .unwrap()
+    }
+
+    /// The true model on every channel with a turn-on bias drawn from its σ.
+    fn drawn_axes(rng: &mut ChaCha8Rng) -> Vec<AxisError> {
+        CHANNELS
+            .iter()
+            .enumerate()
+            .map(|(c, id)| {
+                let (model, turn_on) = true_model(c);
+                AxisError {
+                    id: *id,
+                    bias: turn_on * normal(rng),
+                    model,
+                }
+            })
+            .collect()
+    }
+
     /// Initial σ: position as the GNSS, 0.05 m/s, roll and pitch 0.1°, yaw 2°.
     fn initial_sd() -> ([f64; 3], [f64; 3], [f64; 3]) {
         (
@@ -1325,49 +1567,20 @@ mod tests {
         SCENARIO.get_or_init(|| {
             let seed = 7;
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let axes: Vec<AxisError> = CHANNELS
-                .iter()
-                .enumerate()
-                .map(|(c, id)| {
-                    let (model, turn_on) = true_model(c);
-                    AxisError {
-                        id: *id,
-                        bias: turn_on * normal(&mut rng),
-                        model,
-                    }
-                })
-                .collect();
             let lever = [0.4, -0.2, -1.1];
-            let gnss = GnssSpec {
-                rate_hz: 1.0,
-                sd_ned_m: [0.5, 0.5, 1.0],
-                vel_sd_ned_m_s: None,
-                lever_arm_b_m: lever,
-                seed,
-            };
-            let drive = simulate_drive(
+            let (drive, increments, init) = simulated(
                 &TrajectorySpec::straight_with_turns(0.0, start()),
-                &ImuSampling::uniform(200.0),
-                ImuErrors::Model { axes: &axes, seed },
-                &gnss,
-            )
-            .unwrap();
-            let increments = increments_from_log(&drive.imu).unwrap();
-            let init = perturbed_initialisation(&drive.truth[0].state, &mut rng);
+                lever,
+                seed,
+                &mut rng,
+            );
             let config = EkfConfig {
                 lever_arm_b_m: lever,
                 ..EkfConfig::default()
             };
-            let outages: Vec<OutageWindow> = [(610.0, 670.0), (1020.0, 1080.0), (1390.0, 1450.0)]
-                .map(|(a, b)| OutageWindow::new(a, b).unwrap())
-                .into();
+            let outages = three_outages();
             let models: [Vec<Process>; 6] = std::array::from_fn(|c| true_model(c).0);
-            let extended = ErrorModel::new(
-                &models,
-                DT,
-                &LayoutOptions::with_turn_on_bias(30.0 * DEG_H, 3000.0 * UG),
-            )
-            .unwrap();
+            let extended = true_layout();
             let standard = ErrorModel::new(
                 &std::array::from_fn(|c| first_order_approximation(&models[c], DT)),
                 DT,
@@ -1511,6 +1724,77 @@ mod tests {
         }
         assert!(ext.summary.max_horizontal.rms <= wn.summary.max_horizontal.rms);
         assert!(ext.summary.max_3d.rms <= wn.summary.max_3d.rms);
+    }
+
+    /// The scenario's drive without pitching under acceleration (k_p = 0), so that the
+    /// vehicle truly has no lateral and no vertical velocity in the body frame, and the
+    /// extended (true-model) filter without and with the NHC (σ 0.05 m/s, 10 Hz, at the IMU).
+    fn nhc_scenario() -> [(EkfSolution, OutageReport); 2] {
+        let seed = 11;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let spec = TrajectorySpec {
+            pitch_per_accel_rad: 0.0,
+            ..TrajectorySpec::straight_with_turns(0.0, start())
+        };
+        let (drive, increments, init) = simulated(&spec, [0.0; 3], seed, &mut rng);
+        let outages = three_outages();
+        let layout = true_layout();
+        let reference = Reference::from_truth(&drive.truth);
+        [
+            None,
+            Some(NhcOptions {
+                vehicle_rpy_rad: [0.0; 3],
+                lever_b_m: [0.0; 3],
+                sd_m_s: [0.05, 0.05],
+                interval_s: 0.1,
+            }),
+        ]
+        .map(|nhc| {
+            let config = EkfConfig {
+                constraints: ConstraintOptions { nhc, zupt: None },
+                ..EkfConfig::default()
+            };
+            let solution =
+                run(&layout, &config, &init, &increments, &drive.gnss, &outages).unwrap();
+            let points: Vec<SolutionPoint> =
+                solution.epochs.iter().map(SolutionPoint::from).collect();
+            let report = evaluate(&points, &reference, &outages, &EvalOptions::default()).unwrap();
+            (solution, report)
+        })
+    }
+
+    #[test]
+    fn the_nhc_cuts_the_outage_drift_of_a_car_that_obeys_it_and_stays_consistent() {
+        let [free, nhc] = nhc_scenario();
+        describe("true model", &free);
+        describe("true model + NHC", &nhc);
+        // 10 Hz over 1800 s, less the stops (which the NHC also holds: v = 0 obeys it).
+        assert!(
+            nhc.0.constraint_updates.nhc > 17_000,
+            "{:?}",
+            nhc.0.constraint_updates
+        );
+        assert_eq!(free.0.constraint_updates, ConstraintCounts::default());
+        let (f, n) = (
+            &free.1.summary.max_horizontal,
+            &nhc.1.summary.max_horizontal,
+        );
+        // The cross-track drift from the heading error and the lateral accelerometer errors
+        // is gone; what is left is along the track.
+        assert!(n.rms < 0.5 * f.rms, "{} m vs {} m", n.rms, f.rms);
+        for (a, b) in nhc.1.outages.iter().zip(&free.1.outages) {
+            assert!(a.max_horizontal_m < b.max_horizontal_m, "{a:?} vs {b:?}");
+        }
+        // Consistent as the unconstrained true-model filter is (same bounds as
+        // `extended_filter_given_the_true_model_is_consistent`).
+        for c in [nhc.1.consistency_all, nhc.1.consistency_outages] {
+            let c = c.unwrap();
+            assert!(c.share_nees_in_band > 0.8, "{c:?}");
+            assert!(c.share_nees_below_upper > 0.95, "{c:?}");
+            assert!(c.mean_nees > 1.0 && c.mean_nees < 6.0, "{c:?}");
+        }
+        let nis = nhc.0.updates.iter().map(|u| u.nis).sum::<f64>() / nhc.0.updates.len() as f64;
+        assert!((nis - 3.0).abs() < 0.4, "mean NIS {nis}");
     }
 
     #[test]
@@ -1677,7 +1961,13 @@ mod tests {
         let expected = &i_kh * &p * i_kh.transpose() + &k * &r_d * k.transpose();
         let dx = &k * DVector::from_column_slice(z.as_slice());
         let x_before = ekf.x.clone();
-        let nis = ekf.update(&z, &h_nav, Some(&h6), &r, 0.0).unwrap();
+        let m = Measurement {
+            innovation: z,
+            h_nav,
+            h_channel: h6,
+            sd: r.diagonal().map(f64::sqrt),
+        };
+        let nis = ekf.update(&m, 0.0).unwrap();
         let got = ekf.covariance();
         let diff = (&got - &expected).amax();
         assert!(diff <= 1e-12 * expected.amax(), "{diff:e}");

@@ -228,6 +228,14 @@ pub struct ErrorModel {
     states: Vec<SensorState>,
     ranges: [Range<usize>; 6],
     white_psd: [f64; 6],
+    /// The factor [`ErrorModel::scale_sensor_noise`] applied so far (1 as built).
+    #[serde(default = "unit_scale")]
+    noise_scale: f64,
+}
+
+/// The noise scale of a layout as built.
+fn unit_scale() -> f64 {
+    1.0
 }
 
 impl ErrorModel {
@@ -350,6 +358,7 @@ impl ErrorModel {
             states,
             ranges,
             white_psd,
+            noise_scale: 1.0,
         })
     }
 
@@ -448,6 +457,40 @@ impl ErrorModel {
         })?;
         state.initial_sd = sd;
         Ok(())
+    }
+
+    /// Multiplies the σ of every sensor state's driving noise by `k` (its PSD by k²) and,
+    /// for the stationary ones (GM, Gauss-Markov scale factor), their initial σ with it;
+    /// random walks start at 0 still, and random constants (turn-on biases, constant scale
+    /// factors, ramp slopes) and the white noise on the navigation block keep their values.
+    /// The knob of the consistency tuning on real data.
+    ///
+    /// # Errors
+    /// Unless `k` is positive and finite.
+    pub fn scale_sensor_noise(&mut self, k: f64) -> Result<(), ErrorModelError> {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(ErrorModelError::InvalidOption(format!(
+                "sensor noise scale {k} must be positive and finite"
+            )));
+        }
+        for s in &mut self.states {
+            match &mut s.kind {
+                StateKind::FirstOrder { beta, psd } | StateKind::ScaleFactor { beta, psd } => {
+                    *psd *= k * k;
+                    if *beta > 0.0 {
+                        s.initial_sd *= k;
+                    }
+                }
+                StateKind::RampValue | StateKind::RampSlope | StateKind::TurnOnBias => {}
+            }
+        }
+        self.noise_scale *= k;
+        Ok(())
+    }
+
+    /// The product of the factors [`ErrorModel::scale_sensor_noise`] applied (1 as built).
+    pub fn sensor_noise_scale(&self) -> f64 {
+        self.noise_scale
     }
 
     /// Per-channel bias (sum of the bias-type states) and scale factor (sum of the scale

@@ -3,7 +3,9 @@
 //! frame, FRD body frame, quaternion attitude q_b^n, ZYX Euler angles, increments or rates as
 //! IMU input). No files, no polars: slices and nalgebra types in, plain structs out.
 
+pub mod alignment;
 pub mod attitude;
+pub mod constraints;
 pub mod earth;
 pub mod ekf;
 pub mod error_model;
@@ -11,3 +13,4 @@ pub mod mechanization;
 pub mod outage;
 pub mod series;
 pub mod start;
+pub mod tuning;

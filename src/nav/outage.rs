@@ -144,11 +144,91 @@ pub enum Spacing {
     Gap(f64),
 }
 
+/// Seconds in a GPS week.
+pub const GPS_WEEK_S: f64 = 604_800.0;
+
+/// The time [s since the GPS epoch] of GPS seconds of week `sow_s` in the week nearest to
+/// `near_s` [s since the GPS epoch]: the candidate within half a week of `near_s`.
+pub fn gps_time_from_sow(sow_s: f64, near_s: f64) -> f64 {
+    let t = (near_s / GPS_WEEK_S).floor() * GPS_WEEK_S + sow_s;
+    if t - near_s > 0.5 * GPS_WEEK_S {
+        t - GPS_WEEK_S
+    } else if near_s - t > 0.5 * GPS_WEEK_S {
+        t + GPS_WEEK_S
+    } else {
+        t
+    }
+}
+
+/// What a time in an outage plan is measured from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TimeOrigin {
+    /// Seconds after the start of the data (the overlap of the IMU and GNSS logs).
+    #[default]
+    DataStart,
+    /// GPS seconds of week (data on GPS time, e.g. a recorded drive): the week is that of
+    /// the data ([`gps_time_from_sow`]), so windows sit at the same instants whatever the
+    /// start of the logs.
+    GpsSecondsOfWeek,
+}
+
+impl TimeOrigin {
+    /// The absolute time [s] of `t_s` in this origin, for data starting at `data_start_s`.
+    pub fn absolute(self, t_s: f64, data_start_s: f64) -> f64 {
+        match self {
+            TimeOrigin::DataStart => data_start_s + t_s,
+            TimeOrigin::GpsSecondsOfWeek => gps_time_from_sow(t_s, data_start_s),
+        }
+    }
+}
+
+/// The absolute windows [s] of windows `windows` given in `origin` for data spanning
+/// [`data_start_s`, `data_end_s`].
+///
+/// # Errors
+/// A window that is invalid, overlaps its predecessor, or does not lie inside the data
+/// (index, and the window in the given origin, in the message).
+pub fn absolute_windows(
+    windows: &[OutageWindow],
+    origin: TimeOrigin,
+    data_start_s: f64,
+    data_end_s: f64,
+) -> Result<Vec<OutageWindow>, OutageError> {
+    let abs: Vec<OutageWindow> = windows
+        .iter()
+        .map(|w| OutageWindow {
+            start_s: origin.absolute(w.start_s, data_start_s),
+            end_s: origin.absolute(w.start_s, data_start_s) + w.length_s(),
+        })
+        .collect();
+    validate_windows(&abs)?;
+    if let Some(i) = abs
+        .iter()
+        .position(|w| w.start_s < data_start_s - 1e-9 || w.end_s > data_end_s + 1e-9)
+    {
+        return Err(OutageError::InvalidSchedule(format!(
+            "outage {i} ({} s, {} s] ({origin:?}) is not inside the data, which spans {} s from {} s",
+            windows[i].start_s,
+            windows[i].end_s,
+            data_end_s - data_start_s,
+            match origin {
+                TimeOrigin::DataStart => 0.0,
+                TimeOrigin::GpsSecondsOfWeek => data_start_s.rem_euclid(GPS_WEEK_S),
+            }
+        )));
+    }
+    Ok(abs)
+}
+
 /// A periodic outage schedule.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OutageSchedule {
-    /// Start of the first outage after the start of the data [s] (let the filter converge).
+    /// Start of the first outage [s] in `origin`: after the start of the data (let the
+    /// filter converge), or a GPS second of week.
     pub first_start_s: f64,
+    /// What `first_start_s` is measured from.
+    #[serde(default)]
+    pub origin: TimeOrigin,
     /// Outage lengths [s]; one set of windows per length.
     pub lengths_s: Vec<f64>,
     pub spacing: Spacing,
@@ -171,6 +251,7 @@ impl OutageSchedule {
     pub fn kf_gins(first_start_s: f64) -> Self {
         Self {
             first_start_s,
+            origin: TimeOrigin::DataStart,
             lengths_s: vec![60.0],
             spacing: Spacing::Period(180.0),
             end_margin_s: 0.0,
@@ -184,6 +265,7 @@ impl OutageSchedule {
     pub fn drive0708() -> Self {
         Self {
             first_start_s: 40.0,
+            origin: TimeOrigin::DataStart,
             lengths_s: vec![15.0],
             spacing: Spacing::Gap(30.0),
             end_margin_s: 30.0,
@@ -192,12 +274,13 @@ impl OutageSchedule {
     }
 
     /// The windows for data spanning [`data_start_s`, `data_end_s`] [s]: for each length L,
-    /// starts t_k = data_start + first_start + k·P (P the period, or L + gap) for k = 0, 1, …
-    /// while t_k + L ≤ data_end − end_margin (to 1 ns), at most `max_count`.
+    /// starts t_k = t_0 + k·P (P the period, or L + gap; t_0 the first start in absolute
+    /// time, [`TimeOrigin::absolute`]) for k = 0, 1, … while t_k + L ≤ data_end − end_margin
+    /// (to 1 ns), at most `max_count`.
     ///
     /// # Errors
     /// Non-finite or negative parameters, a length ≤ 0, a period shorter than the length,
-    /// or an empty span.
+    /// an empty span, or a first start before the data.
     pub fn windows(
         &self,
         data_start_s: f64,
@@ -217,6 +300,13 @@ impl OutageSchedule {
             return bad("no outage length".into());
         }
         let limit = data_end_s - self.end_margin_s + 1e-9;
+        let first = self.origin.absolute(self.first_start_s, data_start_s);
+        if first < data_start_s - 1e-9 {
+            return bad(format!(
+                "the first outage starts {} s before the data",
+                data_start_s - first
+            ));
+        }
         let mut sets = Vec::new();
         for &length in &self.lengths_s {
             if !(length.is_finite() && length > 0.0) {
@@ -234,7 +324,7 @@ impl OutageSchedule {
                 if self.max_count.is_some_and(|n| windows.len() >= n) {
                     break;
                 }
-                let start = data_start_s + self.first_start_s + f64::from(k) * period;
+                let start = first + f64::from(k) * period;
                 if start + length > limit {
                     break;
                 }
@@ -482,11 +572,35 @@ pub struct Consistency {
     pub share_within_3sigma: [f64; 3],
     /// Share of epochs with all three inside 3σ.
     pub share_all_within_3sigma: f64,
+    /// Share of epochs with north and east inside 3σ.
+    #[serde(default)]
+    pub share_horizontal_within_3sigma: f64,
     pub mean_nees: f64,
     /// Two-sided NEES band [χ²₃((1 − c)/2), χ²₃((1 + c)/2)].
     pub nees_band: [f64; 2],
     pub share_nees_in_band: f64,
     pub share_nees_below_upper: f64,
+    /// Independent groups of epochs (outages; 1 over the whole run) the mean NEES is judged
+    /// over.
+    #[serde(default)]
+    pub groups: usize,
+    /// Mean over the groups of each group's mean NEES.
+    #[serde(default)]
+    pub mean_group_nees: f64,
+    /// Two-sided band of `mean_group_nees` for G groups, [χ²_{3G}((1 − c)/2), χ²_{3G}((1 + c)/2)] / G:
+    /// the epochs of one outage share its unaided drift, so each group's mean counts as one
+    /// χ²₃ draw (its variance is at most that of one draw, which makes the band
+    /// conservative).
+    #[serde(default)]
+    pub mean_nees_band: [f64; 2],
+}
+
+impl Consistency {
+    /// Whether the mean NEES over the groups lies inside its band.
+    pub fn mean_nees_in_band(&self) -> bool {
+        self.mean_group_nees >= self.mean_nees_band[0]
+            && self.mean_group_nees <= self.mean_nees_band[1]
+    }
 }
 
 /// The evaluation of one run.
@@ -663,43 +777,60 @@ fn samples(
     out
 }
 
-/// Consistency of a set of samples (those with a covariance); `None` if there are none.
+/// Consistency of a set of samples (those with a covariance); `None` if there are none. The
+/// groups for the mean-NEES band are the samples' outages (all samples without one form one
+/// group).
 pub fn consistency<'a>(
     samples: impl Iterator<Item = &'a ErrorSample>,
     confidence: f64,
 ) -> Option<Consistency> {
     let lower = chi2_quantile(0.5 * (1.0 - confidence), 3.0);
     let upper = chi2_quantile(0.5 * (1.0 + confidence), 3.0);
-    let (mut n, mut within, mut all, mut nees_sum, mut in_band, mut below) =
-        (0usize, [0usize; 3], 0usize, 0.0, 0usize, 0usize);
+    let (mut n, mut within, mut all, mut horizontal, mut nees_sum, mut in_band, mut below) =
+        (0usize, [0usize; 3], 0usize, 0usize, 0.0, 0usize, 0usize);
+    // (outage, NEES sum, count) per group, in order of appearance.
+    let mut groups: Vec<(Option<usize>, f64, usize)> = Vec::new();
     for s in samples {
         let (Some(sd), Some(nees)) = (s.sd_ned_m, s.nees) else {
             continue;
         };
         n += 1;
-        let mut ok = true;
-        for i in 0..3 {
-            if s.ned_m[i].abs() < 3.0 * sd[i] {
-                within[i] += 1;
-            } else {
-                ok = false;
-            }
+        let inside: [bool; 3] = std::array::from_fn(|i| s.ned_m[i].abs() < 3.0 * sd[i]);
+        for (w, ok) in within.iter_mut().zip(inside) {
+            *w += usize::from(ok);
         }
-        all += usize::from(ok);
+        all += usize::from(inside.iter().all(|x| *x));
+        horizontal += usize::from(inside[0] && inside[1]);
         nees_sum += nees;
         in_band += usize::from(nees >= lower && nees <= upper);
         below += usize::from(nees <= upper);
+        match groups.iter_mut().find(|g| g.0 == s.outage) {
+            Some(g) => {
+                g.1 += nees;
+                g.2 += 1;
+            }
+            None => groups.push((s.outage, nees, 1)),
+        }
     }
     (n > 0).then(|| {
         let share = |k: usize| k as f64 / n as f64;
+        let g = groups.len() as f64;
+        let dof = 3.0 * g;
         Consistency {
             epochs: n,
             share_within_3sigma: within.map(share),
             share_all_within_3sigma: share(all),
+            share_horizontal_within_3sigma: share(horizontal),
             mean_nees: nees_sum / n as f64,
             nees_band: [lower, upper],
             share_nees_in_band: share(in_band),
             share_nees_below_upper: share(below),
+            groups: groups.len(),
+            mean_group_nees: groups.iter().map(|(_, s, k)| s / *k as f64).sum::<f64>() / g,
+            mean_nees_band: [
+                chi2_quantile(0.5 * (1.0 - confidence), dof) / g,
+                chi2_quantile(0.5 * (1.0 + confidence), dof) / g,
+            ],
         }
     })
 }
@@ -937,6 +1068,84 @@ mod tests {
     }
 
     #[test]
+    fn gps_seconds_of_week_resolve_in_the_week_of_the_data() {
+        let week = 2374.0 * GPS_WEEK_S;
+        assert_eq!(
+            gps_time_from_sow(243_298.499, week + 243_258.499),
+            week + 243_298.499
+        );
+        // Across a week boundary, either way.
+        assert_eq!(
+            gps_time_from_sow(100.0, week + 604_000.0),
+            week + GPS_WEEK_S + 100.0
+        );
+        assert_eq!(
+            gps_time_from_sow(604_000.0, week + 100.0),
+            week - GPS_WEEK_S + 604_000.0
+        );
+    }
+
+    #[test]
+    fn the_issue_16_schemes_from_an_absolute_first_start() {
+        // drive0708: GNSS from SOW 243258.499 to 243807.499 (week 2374); outages of 15, 30 and
+        // 60 s from SOW 243298.499 every 45, 90 and 180 s, none in the last 30 s: 11, 5 and 3
+        // windows, whatever the start of the logs (the IMU's start is later, 243261.729).
+        let week = 2374.0 * GPS_WEEK_S;
+        for data_start in [243_258.499, 243_261.729] {
+            for (length, every, count, last_start) in [
+                (15.0, 45.0, 11, 243_748.499),
+                (30.0, 90.0, 5, 243_658.499),
+                (60.0, 180.0, 3, 243_658.499),
+            ] {
+                let s = OutageSchedule {
+                    first_start_s: 243_298.499,
+                    origin: TimeOrigin::GpsSecondsOfWeek,
+                    lengths_s: vec![length],
+                    spacing: Spacing::Period(every),
+                    end_margin_s: 30.0,
+                    max_count: None,
+                };
+                let w = &s.windows(week + data_start, week + 243_807.499).unwrap()[0].windows;
+                assert_eq!(w.len(), count, "{length} s");
+                assert!((w[0].start_s - week - 243_298.499).abs() < 1e-6);
+                assert!((w[count - 1].start_s - week - last_start).abs() < 1e-6);
+            }
+        }
+        // A first start before the data is refused.
+        let early = OutageSchedule {
+            first_start_s: 243_200.0,
+            origin: TimeOrigin::GpsSecondsOfWeek,
+            ..OutageSchedule::drive0708()
+        };
+        assert!(
+            early
+                .windows(week + 243_258.499, week + 243_807.499)
+                .is_err()
+        );
+        // Explicit windows in seconds of week: resolved, and refused outside the data.
+        let sow = [OutageWindow::new(243_300.0, 243_315.0).unwrap()];
+        let abs = absolute_windows(
+            &sow,
+            TimeOrigin::GpsSecondsOfWeek,
+            week + 243_258.5,
+            week + 243_807.5,
+        )
+        .unwrap();
+        assert_eq!(
+            (abs[0].start_s - week, abs[0].length_s()),
+            (243_300.0, 15.0)
+        );
+        let e = absolute_windows(
+            &sow,
+            TimeOrigin::GpsSecondsOfWeek,
+            week + 243_310.0,
+            week + 243_807.5,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("not inside the data"), "{e}");
+    }
+
+    #[test]
     fn sixty_seconds_every_180_s_and_its_shifted_copies_tile_the_run() {
         // 1800 s run, first outage after 300 s of convergence: starts 300, 480, …, 1740.
         let base = OutageSchedule::kf_gins(300.0);
@@ -961,6 +1170,7 @@ mod tests {
         // Several lengths, a count limit and an end margin.
         let schedule = OutageSchedule {
             first_start_s: 100.0,
+            origin: TimeOrigin::DataStart,
             lengths_s: vec![30.0, 60.0],
             spacing: Spacing::Period(180.0),
             end_margin_s: 50.0,

@@ -10,6 +10,7 @@ use crate::report::figures::figure;
 use crate::report::model::{Block, Cell, Column, Figure, Section, Table};
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
 use crate::report::study_section;
+use crate::report::variants_table::variants_tables;
 use crate::stages::navigate::{DriveSummary, SUMMARY_STATS, VariantSummary};
 use crate::stages::study::StudySummary;
 
@@ -22,15 +23,19 @@ pub fn section(drives: &[DriveSummary], studies: &[StudySummary]) -> Result<Sect
     let mut blocks = Vec::new();
     for d in drives {
         blocks.push(Block::Heading {
-            text: format!("Drive `{}` ({})", d.drive, d.source),
+            text: format!("{} ({})", d.title(), d.source),
         });
         for v in &d.variants {
             blocks.push(Block::Note {
                 text: format!("`{}`: {} states, {}.", v.name, v.states, v.origin),
             });
         }
-        let study = studies.iter().find(|s| s.drive == d.drive);
+        // The study runs on the primary outage set.
+        let study = studies
+            .iter()
+            .find(|s| s.drive == d.drive && d.set.as_ref().is_none_or(|s| s.primary));
         blocks.push(Block::Table(table6(d, study.map(|s| s.realisations))));
+        blocks.extend(variants_tables(d).into_iter().map(Block::Table));
         if let Some(s) = study {
             blocks.extend(study_section::blocks(s)?);
         }
@@ -69,10 +74,10 @@ fn table6(d: &DriveSummary, study: Option<usize>) -> Table {
             .to_owned(),
     };
     let mut t = Table::new(
-        format!("{}-outages", d.drive),
+        format!("{}-outages", d.key()),
         format!(
-            "Maximum horizontal position error during each GNSS outage of drive `{}`, per filter variant (the paper's Table 6); then the RMS, mean and maximum of those maxima and their sum as a share of the distance travelled [%].{realisation}",
-            d.drive
+            "Maximum horizontal position error during each GNSS outage of {}, per filter variant (the paper's Table 6); then the RMS, mean and maximum of those maxima and their sum as a share of the distance travelled [%].{realisation}",
+            d.label()
         ),
         columns,
     );
@@ -148,7 +153,7 @@ fn linear(label: &str) -> PlotAxis {
 /// during the outages dashed.
 fn trajectory_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
     let mut plot = Plot::new(
-        format!("trajectory {}", d.drive),
+        format!("trajectory {}", d.key()),
         linear("east of the start [m]"),
         linear("north of the start [m]"),
     );
@@ -184,10 +189,10 @@ fn trajectory_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
         }
     }
     figure(
-        format!("{}-trajectory", d.drive),
+        format!("{}-trajectory", d.key()),
         format!(
-            "Drive `{}`: reference trajectory, north against east in metres from its first epoch after the filter start (black), with the stretches of its {} GNSS outages highlighted (thick orange) and each filter variant's solution during them (dashed).",
-            d.drive,
+            "{}: reference trajectory, north against east in metres from its first epoch after the filter start (black), with the stretches of its {} GNSS outages highlighted (thick orange) and each filter variant's solution during them (dashed).",
+            d.title(),
             d.windows.len()
         ),
         &plot,
@@ -198,7 +203,7 @@ fn trajectory_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
 fn error_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
     let t0 = d.start.time_s;
     let mut plot = Plot::new(
-        format!("horizontal error {}", d.drive),
+        format!("horizontal error {}", d.key()),
         linear("time since the filter start [s]"),
         linear("horizontal error [m]"),
     );
@@ -218,10 +223,10 @@ fn error_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
         ));
     }
     figure(
-        format!("{}-horizontal-error", d.drive),
+        format!("{}-horizontal-error", d.key()),
         format!(
-            "Drive `{}`: horizontal position error of each filter variant against time since the filter start, GNSS outages shaded (cf. the paper's Fig. 15).",
-            d.drive
+            "{}: horizontal position error of each filter variant against time since the filter start, GNSS outages shaded (cf. the paper's Fig. 15).",
+            d.title()
         ),
         &plot,
     )
@@ -230,7 +235,7 @@ fn error_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
 /// Mean horizontal error over the outages against time since their start, per variant.
 fn drift_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
     let mut plot = Plot::new(
-        format!("drift {}", d.drive),
+        format!("drift {}", d.key()),
         linear("time since outage start [s]"),
         linear("horizontal error [m]"),
     );
@@ -251,10 +256,10 @@ fn drift_figure(d: &DriveSummary) -> Result<Figure, PlotError> {
         ));
     }
     figure(
-        format!("{}-drift", d.drive),
+        format!("{}-drift", d.key()),
         format!(
-            "Horizontal position error against time since the start of the GNSS outages of drive `{}`: mean (solid) and maximum (dashed) over the outages, per filter variant.",
-            d.drive
+            "Horizontal position error against time since the start of the GNSS outages of {}: mean (solid) and maximum (dashed) over the outages, per filter variant.",
+            d.label()
         ),
         &plot,
     )

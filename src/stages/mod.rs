@@ -26,7 +26,8 @@ pub use characterise::{ChannelResult, characterise};
 pub use drive::{DriveData, DriveError, Prepared, prepare, simulated_drive};
 pub use ingest::load_imu;
 pub use navigate::{
-    FilterInput, ModelSource, NavigateError, VariantModel, VariantRun, build_model, filter_variant,
+    Constraints, FilterInput, ModelSource, NavigateError, VariantModel, VariantRun, build_model,
+    filter_variant,
 };
 pub use summary::RunSummary;
 

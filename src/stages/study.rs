@@ -261,6 +261,7 @@ fn realise(
             reference: &data.reference,
             alignment: data.alignment,
             windows: &windows,
+            standstill: &prepared.standstill,
         };
         let run = filter_variant(&input, &unit.nav, model.clone())
             .map_err(|e| DriveError(format!("realisation {r}: {e}")))?;

@@ -137,7 +137,7 @@ pub(super) fn files(s: &RunSummary) -> crate::engine::Named {
         ));
         for d in drives {
             files.push((
-                format!("{}/navigation/navigation.csv", d.drive),
+                format!("{}/navigation.csv", d.dir()),
                 comparison_table(d).to_text().into_bytes(),
             ));
         }

@@ -1,8 +1,10 @@
 //! The drive stage `drive/<unit>`: a drive's data (the unit's recorded dynamic log with its
-//! GNSS and reference, or the simulated `[trajectory]`), its start (initial state, levelling,
-//! heading, rest gyro bias), the IMU increments from the start with that bias removed, and
-//! the absolute outage windows — computed once and shared by every filter variant of the
-//! drive (`navigate/<unit>/<filter>`), so changing a filter re-runs no simulation.
+//! GNSS and reference, or the simulated `[trajectory]`), the IMU increments (a known
+//! `bias_correction` removed), the standstills the detector finds in them (for the ZUPT;
+//! written to `<unit>/standstill.csv`), and per outage set its absolute windows and its
+//! start (initial state, levelling, heading, rest gyro bias; the start sees no fix of the
+//! set's outages) — computed once and shared by every filter variant of the drive
+//! (`navigate/<unit>/<filter>`), so changing a filter re-runs no simulation.
 
 mod simulate;
 mod start;
@@ -16,19 +18,22 @@ use crate::config::pipeline::{
 };
 use crate::engine::{Outputs, Resources};
 use crate::imu_log::{ImuLog, Timebase};
+use crate::io::artefact::{CsvTable, num};
+use crate::nav::constraints::{StandstillInterval, detect_standstill};
 use crate::nav::earth::Geodetic;
 use crate::nav::ekf::Initialisation;
 use crate::nav::mechanization::{ImuIncrement, increments_from_log};
-use crate::nav::outage::{Alignment, OutageWindow, RefEpoch, Reference};
-use crate::position_log::PositionLog;
+use crate::nav::outage::{Alignment, OutageWindow, RefEpoch, Reference, absolute_windows};
+use crate::position_log::{Fix, PositionLog};
 pub use simulate::simulated_drive;
 pub use start::StartReport;
 
 /// The kind's name in stage ids.
 pub(super) const NAME: &str = "drive";
 
-/// Version of this stage's algorithm; bump when its outputs would change.
-pub(super) const VERSION: u32 = 1;
+/// Version of this stage's algorithm; bump when its outputs would change (2: outage sets,
+/// the alignment that carries the heading back, standstills, raw increments).
+pub(super) const VERSION: u32 = 2;
 
 /// What a cluster job of this kind asks for by default (a simulated drive of 360k epochs in about a second).
 pub(super) const RESOURCES: Resources = Resources {
@@ -67,15 +72,89 @@ pub struct Prepared {
     /// The IMU increments from the first filter epoch on, the rest-mean gyro bias removed
     /// (for every variant alike) when the drive starts at rest.
     pub increments: Vec<ImuIncrement>,
+    /// The standstills of the drive ([`standstills`]), for the ZUPT of the variants that
+    /// apply it.
+    pub standstill: Vec<StandstillInterval>,
+}
+
+/// The IMU increments of a drive's log with the unit's known `bias_correction` removed
+/// from every axis.
+///
+/// # Errors
+/// [`DriveError`] when the log has no increments.
+pub fn raw_increments(data: &DriveData, nav: &UnitNavSpec) -> Result<Vec<ImuIncrement>, DriveError> {
+    let mut increments =
+        increments_from_log(&data.imu).map_err(|e| DriveError(format!("IMU log: {e}")))?;
+    if let Some([g, a]) = nav.bias_correction {
+        for inc in &mut increments {
+            inc.dtheta_rad -= nalgebra::Vector3::repeat(g * inc.dt_s);
+            inc.dvel_m_s -= nalgebra::Vector3::repeat(a * inc.dt_s);
+        }
+    }
+    Ok(increments)
+}
+
+/// The standstills the unit's detector (`[unit.nav] standstill`) finds in `increments`.
+///
+/// # Errors
+/// [`DriveError`] for detector settings out of range.
+pub fn standstills(
+    increments: &[ImuIncrement],
+    nav: &UnitNavSpec,
+) -> Result<Vec<StandstillInterval>, DriveError> {
+    detect_standstill(increments, &nav.standstill).map_err(|e| DriveError(e.to_string()))
 }
 
 /// Start a drive by the procedure `start` (the perturbations of a truth start drawn with
-/// `seed`): increments from the log, the initial state, the rest gyro bias removed if the
-/// procedure says so; an outage starting before the filter does is an error.
+/// `seed`) from its raw increments, using no fix inside `windows`; an outage starting
+/// before the filter does is an error.
 ///
 /// # Errors
-/// [`DriveError`] when the log has no increments, the start cannot be found or a window
-/// starts too early.
+/// [`DriveError`] when the start cannot be found or a window starts too early.
+pub fn start_drive(
+    data: &DriveData,
+    increments: &[ImuIncrement],
+    nav: &UnitNavSpec,
+    windows: &[OutageWindow],
+    start: StartSpec,
+    seed: u64,
+) -> Result<(Initialisation, StartReport), DriveError> {
+    let s = start::start(
+        increments,
+        &data.gnss,
+        &data.reference,
+        nav,
+        windows,
+        start,
+        seed,
+    )?;
+    if let Some(w) = windows.iter().find(|w| w.start_s < s.report.time_s) {
+        return Err(DriveError(format!(
+            "the outage ({} s, {} s] starts before the filter does ({} s)",
+            w.start_s, w.end_s, s.report.time_s
+        )));
+    }
+    Ok((s.init, s.report))
+}
+
+/// The increments a start's filters run on: from its first one, its gyro bias (if it
+/// removes one) taken out.
+pub fn from_start(increments: &[ImuIncrement], start: &StartReport) -> Vec<ImuIncrement> {
+    let mut out = increments[start.first..].to_vec();
+    if let Some(b) = start.gyro_bias_rad_s {
+        let b = nalgebra::Vector3::from(b);
+        for inc in &mut out {
+            inc.dtheta_rad -= b * inc.dt_s;
+        }
+    }
+    out
+}
+
+/// Start a drive for the outage `windows` ([`raw_increments`], [`standstills`],
+/// [`start_drive`], [`from_start`]).
+///
+/// # Errors
+/// As those.
 pub fn prepare(
     data: &DriveData,
     nav: &UnitNavSpec,
@@ -83,35 +162,27 @@ pub fn prepare(
     start: StartSpec,
     seed: u64,
 ) -> Result<Prepared, DriveError> {
-    let mut increments =
-        increments_from_log(&data.imu).map_err(|e| DriveError(format!("IMU log: {e}")))?;
-    let s = start::start(
-        &data.imu,
-        &increments,
-        &data.gnss,
-        &data.reference,
-        nav,
-        start,
-        seed,
-    )?;
-    if let Some(b) = s.report.gyro_bias_rad_s {
-        let b = nalgebra::Vector3::from(b);
-        for inc in &mut increments[s.first..] {
-            inc.dtheta_rad -= b * inc.dt_s;
-        }
-    }
-    if let Some(w) = windows.iter().find(|w| w.start_s < s.report.time_s) {
-        return Err(DriveError(format!(
-            "the outage ({} s, {} s] starts before the filter does ({} s)",
-            w.start_s, w.end_s, s.report.time_s
-        )));
-    }
-    increments.drain(..s.first);
+    let increments = raw_increments(data, nav)?;
+    let standstill = standstills(&increments, nav)?;
+    let (init, report) = start_drive(data, &increments, nav, windows, start, seed)?;
     Ok(Prepared {
-        init: s.init,
-        report: s.report,
-        increments,
+        increments: from_start(&increments, &report),
+        init,
+        report,
+        standstill,
     })
+}
+
+/// One outage set of a drive, started for it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DriveSet {
+    /// The set's id (`outages` for the single set of `[outages]`).
+    pub id: String,
+    pub title: Option<String>,
+    /// Absolute outage windows [s].
+    pub windows: Vec<OutageWindow>,
+    pub init: Initialisation,
+    pub start: StartReport,
 }
 
 /// The stage's result: everything of the drive but its long series (which are its data).
@@ -119,16 +190,17 @@ pub fn prepare(
 pub struct Drive {
     /// `recorded`, `simulated with the recorded noise of <unit>` or `simulated from models`.
     pub source: String,
-    pub init: Initialisation,
-    pub start: StartReport,
-    /// Absolute outage windows [s].
-    pub windows: Vec<OutageWindow>,
+    /// Every outage set, the primary one first, each with its start.
+    pub sets: Vec<DriveSet>,
     pub alignment: Alignment,
+    /// The standstills the detector found in the whole log.
+    pub standstill: Vec<StandstillInterval>,
 }
 
 /// A drive as the filters read it.
 pub(super) struct Loaded {
     pub drive: Drive,
+    /// The raw increments of the whole log ([`raw_increments`]; see [`from_start`]).
     pub increments: Vec<ImuIncrement>,
     pub gnss: PositionLog,
     pub reference: Reference,
@@ -161,7 +233,7 @@ pub(super) fn inputs(
     let mut params = json!({
         "drive": d.unit,
         "nav": unit.map(|u| &u.nav),
-        "outages": nav.outages,
+        "outages": nav.outage_sets,
         "convergence_s": nav.convergence_s,
     });
     let reads: Vec<StageId> = match &d.source {
@@ -223,23 +295,48 @@ pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
         .expect("a planned drive");
     let fail = |e: DriveError| StageError::analysis(format_args!("drive `{unit}`"), e);
     let (data, source) = drive_data(ctx, nav, d)?;
-    let windows = windows(&data, nav).map_err(fail)?;
-    let (start, seed) = start_of(ctx.p.unit(unit), d, nav);
-    let prepared = prepare(&data, &ctx.p.unit(unit).nav, &windows, start, seed).map_err(fail)?;
+    let u = ctx.p.unit(unit);
+    let (start, seed) = start_of(u, d, nav);
+    let increments = raw_increments(&data, &u.nav).map_err(fail)?;
+    let standstill = standstills(&increments, &u.nav).map_err(fail)?;
+    let mut sets = Vec::new();
+    for set in &nav.outage_sets {
+        let windows = plan_windows(&data, &set.plan, nav.convergence_s)
+            .map_err(|e| fail(DriveError(format!("outages `{}`: {e}", set.id))))?;
+        let (init, report) =
+            start_drive(&data, &increments, &u.nav, &windows, start, seed).map_err(fail)?;
+        sets.push(DriveSet {
+            id: set.id.clone(),
+            title: set.title.clone(),
+            windows,
+            init,
+            start: report,
+        });
+    }
+    let table = standstill_table(&standstill);
     let mut out = Outputs::new(&Drive {
         source,
-        init: prepared.init,
-        start: prepared.report,
-        windows,
+        sets,
         alignment: data.alignment,
+        standstill,
     });
-    out.data(
-        INCREMENTS,
-        &IncrementColumns::from(&prepared.increments[..]),
-    );
+    out.data(INCREMENTS, &IncrementColumns::from(&increments[..]));
     out.data(GNSS, &data.gnss);
     out.data(REFERENCE, &ReferenceColumns::from(&data.reference));
+    out.file(
+        format!("{unit}/standstill.csv"),
+        table.to_text().into_bytes(),
+    );
     Ok(out)
+}
+
+/// The detected standstills: start, end and duration [s].
+fn standstill_table(intervals: &[StandstillInterval]) -> CsvTable {
+    let mut t = CsvTable::new(&["start_s", "end_s", "duration_s"]);
+    for i in intervals {
+        t.push(vec![num(i.start_s), num(i.end_s), num(i.duration_s())]);
+    }
+    t
 }
 
 /// The start procedure of drive `d` (the unit's, else the default of its kind) and the seed
@@ -273,8 +370,16 @@ fn drive_data(
     let fail = |e: DriveError| StageError::analysis(format_args!("drive `{}`", d.unit), e);
     match &d.source {
         DriveSource::Recorded => {
-            let gnss = super::ingest::positions(ctx, &d.unit, Role::Gnss)?
+            let mut gnss = super::ingest::positions(ctx, &d.unit, Role::Gnss)?
                 .ok_or_else(|| missing("GNSS"))?;
+            if spec.nav.gnss_sd_from_config {
+                // `gnss_sigma_source = "config"`: every fix takes `gnss_sigma_m`.
+                gnss.fixes = gnss
+                    .fixes
+                    .into_iter()
+                    .map(|f| Fix { sd_ned_m: None, ..f })
+                    .collect();
+            }
             // A reference with attitude is a truth trajectory of the IMU; one without is an
             // antenna track (the reference point is the lever arm); none: the GNSS itself.
             let reference = match super::ingest::positions(ctx, &d.unit, Role::Reference)? {
@@ -321,11 +426,29 @@ fn drive_data(
     }
 }
 
-/// The absolute outage windows of a drive spanning the overlap of its IMU and GNSS logs;
-/// scheduled windows before the convergence time are dropped, explicit ones were checked.
+/// The absolute outage windows of the primary outage set of a drive (see
+/// [`plan_windows`]).
+///
+/// # Errors
+/// As [`plan_windows`].
 pub(super) fn windows(
     data: &DriveData,
     nav: &NavigationSpec,
+) -> Result<Vec<OutageWindow>, DriveError> {
+    plan_windows(data, &nav.outages, nav.convergence_s)
+}
+
+/// The absolute outage windows of `plan` for a drive spanning the overlap of its IMU and
+/// GNSS logs: windows after the start of that overlap, or in GPS seconds of week, must lie
+/// inside it; scheduled windows starting before `convergence_s` after the overlap's start
+/// are dropped.
+///
+/// # Errors
+/// [`DriveError`] for an empty GNSS log or a window outside the drive.
+pub(super) fn plan_windows(
+    data: &DriveData,
+    plan: &OutagePlan,
+    convergence_s: f64,
 ) -> Result<Vec<OutageWindow>, DriveError> {
     let (Some(f0), Some(f1)) = (data.gnss.fixes.first(), data.gnss.fixes.last()) else {
         return Err(DriveError("the GNSS log is empty".into()));
@@ -339,32 +462,16 @@ pub(super) fn windows(
     };
     let t0 = f0.time_s.max(first_imu);
     let t1 = f1.time_s.min(last_imu);
-    let out = match &nav.outages {
+    let out = match plan {
         OutagePlan::None => Vec::new(),
-        OutagePlan::Windows(w) => {
-            let abs: Vec<OutageWindow> = w
-                .iter()
-                .map(|w| OutageWindow {
-                    start_s: t0 + w.start_s,
-                    end_s: t0 + w.end_s,
-                })
-                .collect();
-            if let Some(w) = abs.iter().find(|w| w.end_s > t1) {
-                return Err(DriveError(format!(
-                    "the outage ({} s, {} s] after the start ends after the drive ({} s long)",
-                    w.start_s - t0,
-                    w.end_s - t0,
-                    t1 - t0
-                )));
-            }
-            abs
-        }
+        OutagePlan::Windows { windows, origin } => absolute_windows(windows, *origin, t0, t1)
+            .map_err(|e| DriveError(format!("{e} (IMU and GNSS overlap: {} s)", t1 - t0)))?,
         OutagePlan::Schedule(s) => s
             .windows(t0, t1)
             .map_err(|e| DriveError(e.to_string()))?
             .into_iter()
             .flat_map(|set| set.windows)
-            .filter(|w| w.start_s >= t0 + nav.convergence_s - 1e-9)
+            .filter(|w| w.start_s >= t0 + convergence_s - 1e-9)
             .collect(),
     };
     Ok(out)

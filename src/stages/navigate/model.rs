@@ -2,6 +2,8 @@
 //! ACF Gauss–Markov fits (the standard filter), the WIC-selected GMWM fits (the extended
 //! filter), explicit processes, or a simulated log's true models.
 
+use serde::{Deserialize, Serialize};
+
 use super::NavigateError;
 use crate::config::pipeline::{EXPLICIT_DT_S, FilterErrors, FilterSpec, NoCorrelationPolicy};
 use crate::nav::error_model::{CHANNELS, ErrorModel, LayoutOptions};
@@ -31,10 +33,33 @@ pub struct ModelSource<'a> {
 pub struct VariantModel {
     pub name: String,
     pub model: ErrorModel,
+    /// The land-vehicle constraints the variant applies (the unit's settings).
+    pub constraints: Constraints,
     /// Where the models came from, e.g. `acf of imu2`.
     pub origin: String,
     /// Decisions the user should know of (fallbacks, tentative fits).
     pub notes: Vec<String>,
+}
+
+/// Which of the unit's land-vehicle constraints a variant applies.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Constraints {
+    /// The non-holonomic constraint outside standstills.
+    pub nhc: bool,
+    /// The zero-velocity (and zero-rate) update inside the detected standstills.
+    pub zupt: bool,
+}
+
+impl Constraints {
+    /// `NHC + ZUPT`, `NHC`, `ZUPT` or `none`.
+    pub fn label(self) -> &'static str {
+        match (self.nhc, self.zupt) {
+            (true, true) => "NHC + ZUPT",
+            (true, false) => "NHC",
+            (false, true) => "ZUPT",
+            (false, false) => "none",
+        }
+    }
 }
 
 /// Build the layout of `filter` from `src`.
@@ -123,7 +148,10 @@ pub fn build_model(
         gyro_scale: filter.scale_factor[0],
         accel_scale: filter.scale_factor[1],
     };
-    let model = ErrorModel::new(&models, dt, &options).map_err(|e| fail(e.to_string()))?;
+    let mut model = ErrorModel::new(&models, dt, &options).map_err(|e| fail(e.to_string()))?;
+    model
+        .scale_sensor_noise(filter.noise_scale)
+        .map_err(|e| fail(e.to_string()))?;
     let origin = match &filter.errors {
         FilterErrors::Explicit(_) => "explicit models from the pipeline".to_owned(),
         _ => format!("{kind} models of unit `{}`", src.unit),
@@ -131,6 +159,10 @@ pub fn build_model(
     Ok(VariantModel {
         name: filter.name.clone(),
         model,
+        constraints: Constraints {
+            nhc: filter.nhc,
+            zupt: filter.zupt,
+        },
         origin,
         notes,
     })

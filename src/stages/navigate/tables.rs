@@ -6,10 +6,11 @@
 
 use std::fmt::Write as _;
 
-use super::{DriveSummary, VariantRun, VariantSummary};
+use super::{Constraints, DriveSummary, Tuning, VariantRun, VariantSummary};
 use crate::io::artefact::{CsvTable, num, opt};
 use crate::nav::error_model::StateKind;
 use crate::nav::outage::{OutageReport, Stats};
+use crate::nav::tuning::verdict;
 
 /// Picks one statistic over the outages.
 type StatPick = fn(&Stats) -> f64;
@@ -141,6 +142,40 @@ pub(super) fn outages_table(r: &OutageReport) -> CsvTable {
     t
 }
 
+/// The consistency tuning of a variant: per noise scale and tuning set the RMS of the
+/// per-outage maxima [m], the share of outage epochs inside 3σ horizontally, the mean NEES
+/// per outage with its band, the verdict of the factor and whether it was chosen.
+pub(super) fn tuning_table(t: &Tuning) -> CsvTable {
+    let mut table = CsvTable::new(&[
+        "noise_scale",
+        "set",
+        "rms_max_horizontal_m",
+        "share_horizontal_within_3sigma",
+        "mean_nees_per_outage",
+        "mean_nees_band_low",
+        "mean_nees_band_high",
+        "verdict",
+        "chosen",
+    ]);
+    for (i, p) in t.points.iter().enumerate() {
+        let v = verdict(p, t.share);
+        for (set, (rms, c)) in t.sets.iter().zip(&p.schemes) {
+            table.push(vec![
+                num(p.noise_scale),
+                set.clone(),
+                num(*rms),
+                num(c.share_horizontal_within_3sigma),
+                num(c.mean_group_nees),
+                num(c.mean_nees_band[0]),
+                num(c.mean_nees_band[1]),
+                format!("{v:?}").to_lowercase(),
+                (t.chosen == Some(i)).to_string(),
+            ]);
+        }
+    }
+    table
+}
+
 /// The drift curve: horizontal error [m] against time since the outage start [s], over the
 /// outages still running at that time (their count, mean, RMS, median and maximum).
 pub(super) fn drift_table(r: &OutageReport) -> CsvTable {
@@ -236,10 +271,9 @@ fn outage_maxima(run: &DriveSummary, i: usize) -> (f64, Vec<Option<f64>>) {
 /// The text block of one drive: start, variants (states, origin, notes, run time) and the
 /// per-outage comparison.
 pub(super) fn text(run: &DriveSummary) -> String {
-    let (drive, source) = (&run.drive, &run.source);
     let mut t = String::new();
     let s = &run.start;
-    let _ = writeln!(t, "\nnavigation: drive `{drive}` ({source})");
+    let _ = writeln!(t, "\nnavigation: {} ({})", run.label(), run.source);
     let _ = writeln!(
         t,
         "  start at t = {:.3} s, {} (rest {:.1} s): roll {:.3} deg, pitch {:.3} deg, heading {:.3} deg",
@@ -255,22 +289,46 @@ pub(super) fn text(run: &DriveSummary) -> String {
         );
     }
     for v in &run.variants {
+        let scale = if v.noise_scale == 1.0 {
+            String::new()
+        } else {
+            format!("; sensor noise × {}", v.noise_scale)
+        };
         let _ = writeln!(
             t,
-            "  filter `{}`: {} states, {}; filter run {:.3} s",
+            "  filter `{}`: {} states, {}{scale}; filter run {:.3} s",
             v.name, v.states, v.origin, v.filter_s
         );
         for n in &v.notes {
             let _ = writeln!(t, "    note: {n}");
         }
+        if v.constraints != Constraints::default() {
+            let u = v.constraint_updates;
+            let _ = writeln!(
+                t,
+                "    constraints: {} ({} NHC, {} ZUPT, {} ZARU updates){}",
+                v.constraints.label(),
+                u.nhc,
+                u.zupt,
+                u.zaru,
+                v.unconstrained
+                    .as_ref()
+                    .map(|n| format!("; without them: `{n}`"))
+                    .unwrap_or_default()
+            );
+        }
         if let Some(c) = &v.consistency_outages {
             let _ = writeln!(
                 t,
-                "    consistency in outages: {:.1} % of epochs inside 3σ on all axes, NEES inside its {:.0} % band on {:.1} % (mean NEES {:.2})",
+                "    consistency in outages: {:.1} % of epochs inside 3σ on all axes, {:.1} % horizontally; NEES inside its 95 % band on {:.1} %; mean NEES {:.2} (per outage: {:.2}, band [{:.2}, {:.2}] for {} outages)",
                 100.0 * c.share_all_within_3sigma,
-                95.0,
+                100.0 * c.share_horizontal_within_3sigma,
                 100.0 * c.share_nees_in_band,
-                c.mean_nees
+                c.mean_nees,
+                c.mean_group_nees,
+                c.mean_nees_band[0],
+                c.mean_nees_band[1],
+                c.groups
             );
         }
     }
