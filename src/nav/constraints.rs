@@ -318,8 +318,18 @@ pub fn body_to_vehicle(vehicle_rpy_rad: &[f64; 3]) -> Matrix3<f64> {
 
 /// The NHC at `nav` with mean compensated body rate `w_b` [rad/s] (module docs).
 pub fn nhc(nav: &NavState, w_b: &Vector3<f64>, opts: &NhcOptions) -> Measurement<2> {
+    nhc_mounted(nav, w_b, opts, &body_to_vehicle(&opts.vehicle_rpy_rad))
+}
+
+/// [`nhc`] with the mounting's C_b^v ([`body_to_vehicle`] of `opts.vehicle_rpy_rad`) given,
+/// for a filter that applies it at every epoch.
+pub fn nhc_mounted(
+    nav: &NavState,
+    w_b: &Vector3<f64>,
+    opts: &NhcOptions,
+    c_bv: &Matrix3<f64>,
+) -> Measurement<2> {
     let c_nb = nav.att.to_rotation_matrix().matrix().transpose();
-    let c_bv = body_to_vehicle(&opts.vehicle_rpy_rad);
     let lever = Vector3::from(opts.lever_b_m);
     let v_b = c_nb * nav.vel_ned_m_s + w_b.cross(&lever);
     let v_v = c_bv * v_b;

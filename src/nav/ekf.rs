@@ -298,12 +298,6 @@ impl Covariance {
     fn to_dense(&self) -> DMatrix<f64> {
         let n = NAV_STATES + self.m;
         let mut p = DMatrix::zeros(n, n);
-        self.fill_dense(&mut p);
-        p
-    }
-
-    /// Writes the full matrix into `p` (n × n).
-    fn fill_dense(&self, p: &mut DMatrix<f64>) {
         p.view_mut((0, 0), (9, 9)).copy_from(&self.a);
         for (j, col) in self.b.iter().enumerate() {
             for i in 0..9 {
@@ -316,8 +310,10 @@ impl Covariance {
                 p[(9 + i, 9 + j)] = self.s[j * self.m + i];
             }
         }
+        p
     }
 
+    #[cfg(test)]
     fn assign_dense(&mut self, p: &DMatrix<f64>) {
         self.a.copy_from(&p.view((0, 0), (9, 9)));
         for (j, col) in self.b.iter_mut().enumerate() {
@@ -366,13 +362,14 @@ pub struct Ekf {
     /// Sum of the compensated Δθ [rad] and of Δt [s] since the last constraint update.
     rate_sum_rad: Vector3<f64>,
     rate_dt_s: f64,
+    /// C_b^v of the NHC's mounting (identity without an NHC).
+    nhc_c_bv: Matrix3<f64>,
     /// Earliest times of the next NHC and ZUPT updates [s].
     next_nhc_s: f64,
     next_zupt_s: f64,
-    // Scratch buffers of the propagation and the update.
+    // Scratch buffers of the propagation.
     u: Vec<f64>,
     y: Vec<Vec9>,
-    dense: DMatrix<f64>,
 }
 
 impl Ekf {
@@ -495,11 +492,13 @@ impl Ekf {
             last_rate_b: Vector3::zeros(),
             rate_sum_rad: Vector3::zeros(),
             rate_dt_s: 0.0,
+            nhc_c_bv: config.constraints.nhc.map_or_else(Matrix3::identity, |n| {
+                super::constraints::body_to_vehicle(&n.vehicle_rpy_rad)
+            }),
             next_nhc_s: f64::NEG_INFINITY,
             next_zupt_s: f64::NEG_INFINITY,
             u: vec![0.0; 6 * m],
             y: vec![Vec9::zeros(); m],
-            dense: DMatrix::zeros(NAV_STATES + m, NAV_STATES + m),
         })
     }
 
@@ -933,7 +932,7 @@ impl Ekf {
         } else if let Some(n) = c.nhc
             && now + tol >= self.next_nhc_s
         {
-            let m = super::constraints::nhc(&self.nav, &w_b, &n);
+            let m = super::constraints::nhc_mounted(&self.nav, &w_b, &n, &self.nhc_c_bv);
             self.update(&m, now)?;
             done.nhc += 1;
             self.next_nhc_s = now + n.interval_s;
@@ -948,10 +947,11 @@ impl Ekf {
     /// Joseph-form update with the linearised measurement `m` (innovation = H δx + noise,
     /// H = [h_nav, h_channel T], R = diag(σ²)) and feedback; returns the NIS.
     ///
-    /// Evaluated without dense products: with U = P Hᵀ over the non-zero columns of H,
-    /// S = H U + R, K = U S⁻¹, L Hᵀ = U − K (S − R) for L = (I − KH) P, the Joseph form
-    /// P⁺ = (I − KH) P (I − KH)ᵀ + K R Kᵀ = P − K Uᵀ − (L Hᵀ) Kᵀ + K R Kᵀ costs O(n² M) for
-    /// n states; its upper triangle is computed and mirrored.
+    /// Evaluated on the covariance blocks without dense products: with U = P Hᵀ over the
+    /// non-zero columns of H, S = H U + R, K = U S⁻¹, L Hᵀ = U − K (S − R) for
+    /// L = (I − KH) P, the Joseph form P⁺ = (I − KH) P (I − KH)ᵀ + K R Kᵀ
+    /// = P − K (U − R K)ᵀ − (L Hᵀ) Kᵀ costs O(n² M) for n states; its upper triangle is
+    /// computed and mirrored.
     fn update<const M: usize>(&mut self, m: &Measurement<M>, time_s: f64) -> Result<f64, EkfError> {
         let epoch = self.epoch;
         let diverged = |reason: String| EkfError::Divergence {
@@ -959,37 +959,48 @@ impl Ekf {
             time_s,
             reason,
         };
-        let n = self.model.n_states();
-        // The non-zero columns of H.
-        let mut cols: Vec<(usize, SVector<f64, M>)> = Vec::with_capacity(n);
-        for j in 0..NAV_STATES {
-            let c = m.h_nav.column(j).into_owned();
-            if c.iter().any(|x| *x != 0.0) {
-                cols.push((j, c));
-            }
-        }
-        for j in 0..self.cov.m {
-            let k = self.coef[j];
-            if k != 0.0 {
-                let c = m.h_channel.column(self.channel[j]) * k;
-                if c.iter().any(|x| *x != 0.0) {
-                    cols.push((NAV_STATES + j, c));
-                }
-            }
-        }
-        self.cov.fill_dense(&mut self.dense);
-        let p = &self.dense;
-        let u: Vec<SVector<f64, M>> = (0..n)
-            .map(|i| {
-                cols.iter().fold(SVector::<f64, M>::zeros(), |acc, (c, h)| {
-                    acc + h * p[(i, *c)]
-                })
-            })
+        let ms = self.cov.m;
+        let n = NAV_STATES + ms;
+        // The non-zero columns of H: navigation states, and sensor states j (column 9 + j).
+        let nonzero = |c: &SVector<f64, M>| c.iter().any(|x| *x != 0.0);
+        let nav_cols: Vec<(usize, SVector<f64, M>)> = (0..NAV_STATES)
+            .map(|j| (j, m.h_nav.column(j).into_owned()))
+            .filter(|(_, c)| nonzero(c))
             .collect();
-        let r = SMatrix::<f64, M, M>::from_diagonal(&m.sd.map(|s| s * s));
+        let sensor_cols: Vec<(usize, SVector<f64, M>)> = (0..ms)
+            .filter(|&j| self.coef[j] != 0.0)
+            .map(|j| (j, m.h_channel.column(self.channel[j]) * self.coef[j]))
+            .filter(|(_, c)| nonzero(c))
+            .collect();
+        // U = P Hᵀ, column of H by column, from the blocks (contiguous columns of P:
+        // navigation column c is a's column c over the cross columns' entry c; sensor column
+        // j is the cross column b[j] over s's column j).
+        let (a, b, sb) = (&self.cov.a, &self.cov.b, &self.cov.s);
+        let mut u = vec![SVector::<f64, M>::zeros(); n];
+        for (c, h) in &nav_cols {
+            for (ui, p) in u.iter_mut().zip(a.column(*c).iter()) {
+                *ui += h * *p;
+            }
+            for (ui, col) in u[NAV_STATES..].iter_mut().zip(b) {
+                *ui += h * col[*c];
+            }
+        }
+        for (j, h) in &sensor_cols {
+            for (ui, p) in u.iter_mut().zip(b[*j].iter()) {
+                *ui += h * *p;
+            }
+            for (ui, p) in u[NAV_STATES..].iter_mut().zip(&sb[j * ms..(j + 1) * ms]) {
+                *ui += h * *p;
+            }
+        }
+        let rd = m.sd.map(|x| x * x);
+        let r = SMatrix::<f64, M, M>::from_diagonal(&rd);
         let mut s = r;
-        for (c, h) in &cols {
+        for (c, h) in &nav_cols {
             s += h * u[*c].transpose();
+        }
+        for (j, h) in &sensor_cols {
+            s += h * u[NAV_STATES + j].transpose();
         }
         let s = (s + s.transpose()) * 0.5;
         let Some(chol) = s.cholesky() else {
@@ -1000,22 +1011,45 @@ impl Ekf {
         let s_inv = chol.inverse();
         let k: Vec<SVector<f64, M>> = u.iter().map(|ui| s_inv * ui).collect();
         let s_minus_r = s - r;
+        // Row i of L Hᵀ, and w_j = U_j − R K_j: P⁺_ij = P_ij − K_i·w_j − (L Hᵀ)_i·K_j.
         let lh: Vec<SVector<f64, M>> = u
             .iter()
             .zip(&k)
             .map(|(ui, ki)| ui - s_minus_r * ki)
             .collect();
-        let rd = m.sd.map(|x| x * x);
-        let p = &mut self.dense;
-        for i in 0..n {
-            for j in i..n {
-                let rk = k[j].component_mul(&rd);
-                let v = p[(i, j)] - k[i].dot(&u[j]) - lh[i].dot(&k[j]) + k[i].dot(&rk);
-                p[(i, j)] = v;
-                p[(j, i)] = v;
+        let w: Vec<SVector<f64, M>> = u
+            .iter()
+            .zip(&k)
+            .map(|(uj, kj)| uj - kj.component_mul(&rd))
+            .collect();
+        let cov = &mut self.cov;
+        let (kn, ks) = k.split_at(NAV_STATES);
+        let (wn, ws) = w.split_at(NAV_STATES);
+        let (ln, ls) = lh.split_at(NAV_STATES);
+        for j in 0..NAV_STATES {
+            for i in 0..=j {
+                let v = cov.a[(i, j)] - kn[i].dot(&wn[j]) - ln[i].dot(&kn[j]);
+                cov.a[(i, j)] = v;
+                cov.a[(j, i)] = v;
             }
         }
-        self.cov.assign_dense(&self.dense);
+        for ((col, kj), wj) in cov.b.iter_mut().zip(ks).zip(ws) {
+            for ((x, ki), li) in col.iter_mut().zip(kn).zip(ln) {
+                *x -= ki.dot(wj) + li.dot(kj);
+            }
+        }
+        // The sensor block: the upper triangle column by column, then mirrored.
+        for (j, (kj, wj)) in ks.iter().zip(ws).enumerate() {
+            let col = &mut cov.s[j * ms..j * ms + j + 1];
+            for ((x, ki), li) in col.iter_mut().zip(ks).zip(ls) {
+                *x -= ki.dot(wj) + li.dot(kj);
+            }
+        }
+        for j in 0..ms {
+            for l in 0..j {
+                cov.s[l * ms + j] = cov.s[j * ms + l];
+            }
+        }
         let nis = m.innovation.dot(&(s_inv * m.innovation));
         let dx = DVector::from_iterator(n, k.iter().map(|ki| ki.dot(&m.innovation)));
         self.feedback(&dx);
