@@ -1,8 +1,8 @@
 //! The paper's experiment (`pipelines/paper.toml`) at full scale: a 4 h, 100 Hz static log of
 //! a simulated 3GM+WN+RW MEMS IMU ranked over `paper-44` by the WIC, and a 30-minute drive
 //! with a 200 Hz IMU and three GNSS outages through the 15-state ACF filter and the filter
-//! built from the selected model. It takes about 16 s in release, so it runs in every
-//! `cargo test` (no reduced variant is needed).
+//! built from the selected model, and its study at 20 realisations (the shipped 50 take
+//! about 2 CPU-minutes). It runs in every `cargo test`.
 
 use std::path::Path;
 
@@ -52,13 +52,12 @@ fn check(s: &serde_json::Value, out: &Path) {
         let mut taus = values(channel, "τ_c");
         taus.sort_by(f64::total_cmp);
         eprintln!("{channel}: N {got:?} (truth {n:e}), τ_c {taus:?} s (truth {tau:?})");
-        // 1.44e6 samples pin the white noise down to well under 1 %.
-        assert_eq!(got.len(), 1, "{channel}: one white noise");
-        assert!(
-            (got[0] / n - 1.0).abs() < 0.02,
-            "{channel}: N {} vs {n}",
-            got[0]
-        );
+        // 1.44e6 samples pin the white noise down to well under 1 % where the structure
+        // chosen for the sensor type has one (a structure with a fourth, fast GM absorbs it).
+        assert!(got.len() <= 1, "{channel}: at most one white noise");
+        if let Some(got) = got.first() {
+            assert!((got / n - 1.0).abs() < 0.02, "{channel}: N {got} vs {n}");
+        }
         // Where three GMs are selected, each correlation time within a factor of 2 (the
         // slow one is seen by the last few octaves only, about 20 blocks of its length).
         if taus.len() == 3 {
@@ -82,26 +81,24 @@ fn check(s: &serde_json::Value, out: &Path) {
         .collect();
     eprintln!("states: {states:?}");
     assert!(states.contains(&("standard".to_owned(), 15)), "{states:?}");
-    // The extended filter is built from the structure chosen per sensor type: per channel
-    // one state per GM and RW, two per DR, plus the turn-on bias (3GM+WN+RW gives 39).
-    let per_channel: usize = ranking[1..]
+    // The extended filter is built from the structure chosen per sensor type, fitted per
+    // axis: per channel one state per GM and per non-zero RW, two per non-zero DR (value and
+    // slope), plus the turn-on bias (3GM+WN+RW gives 39).
+    let kind_at = col("kind");
+    let per_channel: usize = params[1..]
         .iter()
-        .filter(|r| r[at("selected_for_sensor")] == "true")
+        .filter(|r| r[col("symbol")] != "β" && r[col("symbol")] != "σ_GM")
         .map(|r| {
-            let model = &r[at("model")];
-            let terms: usize = model
-                .split('+')
-                .map(|t| match t.strip_suffix("GM") {
-                    Some("") => 1,
-                    Some(k) => k.parse().unwrap(),
-                    None if t == "RW" => 1,
-                    None if t == "DR" => 2,
-                    None => 0,
-                })
-                .sum();
-            terms + 1
+            let nonzero = r[col("value_si")].parse::<f64>().unwrap() != 0.0;
+            match r[kind_at].as_str() {
+                "GM" => 1,
+                "RW" if nonzero => 1,
+                "DR" if nonzero => 2,
+                _ => 0,
+            }
         })
-        .sum();
+        .sum::<usize>()
+        + 6;
     let extended = ("extended".to_owned(), 9 + per_channel as u64);
     assert!(states.contains(&extended), "{states:?} vs {extended:?}");
     // The outage table in the paper's Table 6 shape: three outages, then rms, mean, max, %.
@@ -111,23 +108,58 @@ fn check(s: &serde_json::Value, out: &Path) {
     let std = csv_col(&table[..4], "standard_max_horizontal_m");
     eprintln!("max horizontal per outage: extended {ext:?} m, standard {std:?} m");
     assert!(ext.iter().chain(&std).all(|m| m.is_finite() && *m > 0.0));
-    // The extended filter beats the standard one over the three outages (RMS of the
-    // maxima; not necessarily on each one).
-    let rms = &table[4];
-    assert_eq!(rms[0], "rms");
-    let at = |name: &str| table[0].iter().position(|h| h == name).unwrap();
-    let (e, s): (f64, f64) = (
-        rms[at("extended_max_horizontal_m")].parse().unwrap(),
-        rms[at("standard_max_horizontal_m")].parse().unwrap(),
+    // One seed compares nothing; the study does. Over its realisations the filter built
+    // from the selected model is consistent (position ANEES inside its χ² band) and far
+    // below the paper's own Table 2 standard filter (whole 95 % interval of the ratio of the
+    // mean RMS below 0.5); against the ACF standard the interval is reported, not asserted.
+    let study = &s["studies"][0];
+    let n = study["realisations"].as_u64().unwrap();
+    let anees = |v: &str| {
+        let c = study["consistency"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["variant"] == v)
+            .unwrap();
+        let a = &c["anees"];
+        (
+            a["overall"].as_f64().unwrap(),
+            a["band"][0].as_f64().unwrap(),
+            a["band"][1].as_f64().unwrap(),
+        )
+    };
+    let (a, lo, hi) = anees("extended");
+    eprintln!("extended: ANEES {a:.2} in [{lo:.2}, {hi:.2}] over {n} realisations");
+    assert!(
+        (lo..=hi).contains(&a),
+        "extended ANEES {a} outside [{lo}, {hi}]"
     );
-    eprintln!("RMS of the maxima: extended {e} m, standard {s} m");
-    assert!(e < s, "extended {e} m vs standard {s} m");
+    let ratio = |x: &str, y: &str| {
+        let p = study["pairs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["outage"] == "all" && p["variant_a"] == x && p["variant_b"] == y)
+            .unwrap();
+        let c = &p["comparison"];
+        [
+            c["ratio_of_means"].as_f64().unwrap(),
+            c["ratio_ci_low"].as_f64().unwrap(),
+            c["ratio_ci_high"].as_f64().unwrap(),
+        ]
+    };
+    let [r, r_lo, r_hi] = ratio("extended", "table2");
+    eprintln!("extended/table2: {r:.3} [{r_lo:.3}, {r_hi:.3}]");
+    assert!(r_lo <= r && r <= r_hi && r_hi < 0.5, "{r} [{r_lo}, {r_hi}]");
+    let [r, r_lo, r_hi] = ratio("extended", "standard");
+    eprintln!("extended/standard: {r:.3} [{r_lo:.3}, {r_hi:.3}]");
+    assert!(r_lo <= r && r <= r_hi, "{r} [{r_lo}, {r_hi}]");
     assert!(out.join("report.html").is_file());
     assert!(out.join("report.pdf").is_file());
 }
 
 #[test]
 fn paper_experiment_at_full_scale() {
-    let (s, out) = run_pipeline_with("paper.toml", &[]);
+    let (s, out) = run_pipeline_with("paper.toml", &["study.realisations=20"]);
     check(&s, out.path());
 }

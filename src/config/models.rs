@@ -92,13 +92,14 @@ pub(crate) fn models_spec(
         }
         options.fit.starts = *st.get_ref() as usize;
     }
-    // Intervals by default: in the Monte-Carlo study of `selection.rs` it picks the true
-    // 3GM+WN+RW structure out of paper-44 in 35/40 runs against 25/40 with the bootstrap V,
-    // and it is several times faster.
+    // The model-based covariance by default: in the Monte-Carlo study of docs/wic-selection.md
+    // it ranks the true structure first at least as often as the bootstrap V (whose
+    // expectation it is) and more often than the intervals, at a fraction of the
+    // bootstrap's cost.
     let covariance = match m.covariance {
         Some(RawCovariance::Bootstrap) => CovarianceSource::Bootstrap { replicates, seed },
-        Some(RawCovariance::Analytic) => CovarianceSource::Analytic,
-        Some(RawCovariance::Intervals) | None => CovarianceSource::Intervals,
+        Some(RawCovariance::Intervals) => CovarianceSource::Intervals,
+        Some(RawCovariance::Analytic) | None => CovarianceSource::Analytic,
     };
     options.optimism = match m.optimism {
         Some(RawOptimism::Bootstrap) => OptimismMethod::Bootstrap { replicates, seed },

@@ -260,8 +260,8 @@ pub(crate) struct RawModels {
     pub adequacy_alpha: Option<Spanned<f64>>,
     /// The optimism of the WIC: `"asymptotic"` (default) or `"bootstrap"` (parametric).
     pub optimism: Option<RawOptimism>,
-    /// The WV covariance of the asymptotic optimism: `"intervals"` (default), `"bootstrap"` or
-    /// `"analytic"`.
+    /// The WV covariance of the asymptotic optimism: `"analytic"` (default), `"bootstrap"` or
+    /// `"intervals"`.
     pub covariance: Option<RawCovariance>,
     /// Replicates of the bootstraps (default 50).
     pub bootstrap_replicates: Option<Spanned<u32>>,

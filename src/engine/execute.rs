@@ -218,8 +218,8 @@ pub fn run<C: Catalogue>(
             ),
         });
     }
-    let ctx = Ctx::new(p, &plan, &results, &hasher);
     let progress = Progress::new(count);
+    let ctx = Ctx::new(p, &plan, &results, &hasher).with_progress(&progress);
     let mut outcomes: Vec<Option<Outcome>> = vec![None; plan.stages.len()];
     for i in 0..plan.stages.len() {
         if needed[i] && !to_run[i] {

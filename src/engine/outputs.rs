@@ -16,6 +16,7 @@ use serde::de::DeserializeOwned;
 
 use super::Id;
 use super::plan::{Plan, Stage};
+use super::progress::Progress;
 use crate::cache::{CacheError, FileHasher, RunRecord, Store};
 use crate::config::Pipeline;
 
@@ -235,6 +236,8 @@ pub struct Ctx<'a, I> {
     results: &'a Results<'a>,
     /// The run's file hasher (memoised: input files the keys hashed are not read again).
     pub hasher: &'a FileHasher,
+    /// The run's progress display (none in a cluster job).
+    progress: Option<&'a Progress>,
 }
 
 impl<'a, I: Id> Ctx<'a, I> {
@@ -250,6 +253,22 @@ impl<'a, I: Id> Ctx<'a, I> {
             plan,
             results,
             hasher,
+            progress: None,
+        }
+    }
+
+    /// The same view, reporting the stages' progress to `progress`.
+    pub(crate) fn with_progress(self, progress: &'a Progress) -> Self {
+        Ctx {
+            progress: Some(progress),
+            ..self
+        }
+    }
+
+    /// Stage `id` has done `done` of `total` units of `what` (shown on its progress line).
+    pub fn step(&self, id: &I, what: &str, done: usize, total: usize) {
+        if let Some(p) = self.progress {
+            p.step(&id.to_string(), what, done, total);
         }
     }
 

@@ -3,6 +3,7 @@
 //! Then the summary: how many stages ran, came from the cache, failed or were skipped, and
 //! the time of each stage that ran.
 
+use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::sync::Mutex;
 use std::time::Duration;
@@ -29,6 +30,10 @@ pub struct Progress {
     bars: Option<MultiProgress>,
     total: usize,
     done: Mutex<usize>,
+    /// The spinner of each running stage, by id (for [`Progress::step`]).
+    running: Mutex<HashMap<String, ProgressBar>>,
+    /// Plain mode: the last tenth of its work each stage reported.
+    tenths: Mutex<HashMap<String, usize>>,
 }
 
 /// A running stage's spinner (none in plain mode).
@@ -46,6 +51,29 @@ impl Progress {
             bars,
             total,
             done: Mutex::new(0),
+            running: Mutex::new(HashMap::new()),
+            tenths: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// Stage `id` has done `done` of its `total` units of `what` (e.g. realisations): its
+    /// spinner says so; in plain mode a line at every further tenth.
+    pub fn step(&self, id: &str, what: &str, done: usize, total: usize) {
+        let total = total.max(1);
+        if self.bars.is_some() {
+            let running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(bar) = running.get(id) {
+                bar.set_message(format!("{id}: {done}/{total} {what}"));
+            }
+            return;
+        }
+        let tenth = 10 * done / total;
+        let mut tenths = self.tenths.lock().unwrap_or_else(|e| e.into_inner());
+        let last = tenths.entry(id.to_owned()).or_insert(0);
+        if tenth > *last {
+            *last = tenth;
+            drop(tenths);
+            self.println(&format!("        {id}: {done}/{total} {what}"));
         }
     }
 
@@ -69,6 +97,10 @@ impl Progress {
             );
             bar.set_message(id.to_owned());
             bar.enable_steady_tick(Duration::from_millis(120));
+            self.running
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .insert(id.to_owned(), bar.clone());
             bar
         });
         Running { bar }
@@ -78,6 +110,10 @@ impl Progress {
     pub fn finish(&self, running: Running, id: &str, outcome: &Outcome) {
         if let Some(bar) = running.bar {
             bar.finish_and_clear();
+            self.running
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .remove(id);
         }
         let n = {
             let mut d = self.done.lock().unwrap_or_else(|e| e.into_inner());

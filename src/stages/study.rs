@@ -15,6 +15,7 @@
 //! `realisations.csv`.
 
 use std::fmt::Write as _;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rand::Rng;
 use rayon::prelude::*;
@@ -195,9 +196,18 @@ pub(super) fn run(ctx: &Ctx<'_>, drive: &str) -> Result<Outputs, StageError> {
         },
         DriveSource::Recorded => unreachable!("studies are planned for simulated drives"),
     };
+    let id = StageId::Study {
+        drive: drive.to_owned(),
+    };
+    let finished = AtomicUsize::new(0);
     let realisations: Vec<Realisation> = (0..n)
         .into_par_iter()
-        .map(|r| realise(ctx, nav, d, study, &noise, &models, r))
+        .map(|r| {
+            let done = realise(ctx, nav, d, study, &noise, &models, r);
+            let k = finished.fetch_add(1, Ordering::Relaxed) + 1;
+            ctx.step(&id, "realisations", k, n);
+            done
+        })
         .collect::<Result<_, _>>()
         .map_err(fail)?;
     let names: Vec<String> = models.iter().map(|m| m.name.clone()).collect();
