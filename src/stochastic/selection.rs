@@ -71,9 +71,10 @@ use crate::imu_log::{ChannelId, Sensor};
 use crate::stochastic::distributions::gamma_pq;
 use crate::stochastic::gmwm::{
     FitOptions, GmwmError, GmwmFit, WvData, bootstrap_wvs, fit_data, gm_peaking_at, implied_rows,
-    jacobi_scaling, natural_jacobian, phi_at_bound, pseudo_inverse, refit_from, residual_vector,
-    sample_covariance, weighted_curvature,
+    natural_jacobian, phi_at_bound, refit_from, residual_vector, sample_covariance,
+    weighted_curvature,
 };
+use crate::stochastic::linalg::{jacobi_scaling, pseudo_inverse};
 use crate::stochastic::model::{Model, ModelError, ModelSet, parameter_count};
 use crate::stochastic::process::{Process, ProcessKind};
 use crate::stochastic::wavelet::WaveletVariance;
