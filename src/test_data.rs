@@ -3,6 +3,7 @@
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
+use crate::sim::simulate_model;
 use crate::stochastic::distributions::chi2_quantile;
 use crate::stochastic::process::Process;
 use crate::stochastic::wavelet::{WaveletVariance, WvKind};
@@ -105,6 +106,19 @@ pub(crate) fn three_gm_truth() -> Vec<Process> {
         Process::WhiteNoise { sigma2: 1.0 },
         Process::RandomWalk { gamma2: 1e-5 },
     ]
+}
+
+/// WN + RW at 100 Hz, 2^22 samples (11.7 h), stream 0 of `seed`: N = 1e-3 u·√s,
+/// K = 1e-4 u/√s, so the ADEV lines cross at τ = √3 N/K ≈ 17 s, with 9 octaves of −½ slope
+/// below and 7 of +½ above. Returns the series, N and K.
+pub(crate) fn wn_rw_series(seed: u64) -> (Vec<f64>, f64, f64) {
+    let dt = 0.01;
+    let (n_true, k_true) = (1e-3, 1e-4);
+    let model = [
+        Process::white_noise_from_density(n_true, dt),
+        Process::random_walk_from_coefficient(k_true, dt),
+    ];
+    (simulate_model(&model, 1 << 22, seed, 0), n_true, k_true)
 }
 
 /// A classical WV equal to the implied WV of `processes` at levels 1..=`levels`, with the eta3

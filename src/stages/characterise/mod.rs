@@ -4,6 +4,7 @@
 //! parallel. Writes `<unit>/characterisation.json`, `allan.csv`, `wavelet.csv`, `acf.csv`,
 //! `gauss_markov.csv`, `noise_terms.csv` and `kalibr_imu.yaml`.
 
+mod kalibr;
 mod tables;
 
 use rayon::prelude::*;
@@ -14,12 +15,11 @@ use super::{Ctx, Planner, Role, Scope, StageError, StageId};
 use crate::engine::{Outputs, Resources};
 
 use crate::config::pipeline::{AnalysisSpec, Compat, LevelChoice, WvChoice};
-use crate::imu_log::{ChannelId, ImuLog, Sensor};
+use crate::imu_log::{ChannelId, ImuLog};
 use crate::stochastic::acf::{GmFit, acf_and_gauss_markov_fit};
 use crate::stochastic::allan::{
-    AllanOptions, AllanVariance, AvlrFit, AvlrOptions, AxisCombine, AxisNoise, CiMethod, KalibrImu,
-    NoiseId, NoiseReading, NoiseTerm, Normalisation, ReadingOptions, allan_variance, fit_avlr,
-    read_noise_terms,
+    AllanOptions, AllanVariance, AvlrFit, AvlrOptions, CiMethod, NoiseId, NoiseReading, NoiseTerm,
+    Normalisation, ReadingOptions, allan_variance, fit_avlr, read_noise_terms,
 };
 use crate::stochastic::contamination::{ContaminationVerdict, compare};
 use crate::stochastic::wavelet::{
@@ -125,7 +125,7 @@ pub(super) fn run(ctx: &Ctx<'_>, unit: &str) -> Result<Outputs, StageError> {
     for (name, table) in tables::tables(&results) {
         out.file(format!("{unit}/{name}"), table.to_text().into_bytes());
     }
-    if let Some(yaml) = kalibr_yaml(&results, 1.0 / log.dt_s) {
+    if let Some(yaml) = kalibr::imu_yaml(&results, 1.0 / log.dt_s) {
         out.file(format!("{unit}/kalibr_imu.yaml"), yaml.into_bytes());
     }
     Ok(out)
@@ -255,39 +255,6 @@ fn plot_lags(len: usize) -> Vec<usize> {
         }
     }
     lags
-}
-
-/// The Kalibr `imu.yaml` of a unit from its channels' noise terms (the largest of the axes:
-/// conservative), when every gyro and accelerometer axis has both N and K. The least-squares
-/// fit is preferred; the slope reading is the fallback.
-fn kalibr_yaml(results: &[ChannelResult], rate_hz: f64) -> Option<String> {
-    let noise = |sensor: Sensor| -> Option<Vec<AxisNoise>> {
-        let axes: Vec<&ChannelResult> = results
-            .iter()
-            .filter(|r| r.channel.sensor == sensor)
-            .collect();
-        if axes.is_empty() {
-            return None;
-        }
-        axes.iter()
-            .map(|r| {
-                let a = r.allan.as_ref()?;
-                a.avlr
-                    .as_ref()
-                    .and_then(AvlrFit::axis_noise)
-                    .or_else(|| a.reading.axis_noise())
-            })
-            .collect()
-    };
-    let imu = KalibrImu::from_axes(
-        &noise(Sensor::Gyro)?,
-        &noise(Sensor::Accel)?,
-        AxisCombine::Max,
-        "/imu0",
-        rate_hz,
-    )
-    .ok()?;
-    Some(imu.to_yaml())
 }
 
 #[cfg(test)]
