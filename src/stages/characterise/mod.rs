@@ -29,8 +29,10 @@ use crate::stochastic::wavelet::{
 /// The kind's name in stage ids.
 pub(super) const NAME: &str = "characterise";
 
-/// Version of this stage's algorithm; bump when its outputs would change.
-pub(super) const VERSION: u32 = 1;
+/// Version of this stage's algorithm; bump when its outputs would change (2: the AVLR fit
+/// solves its NNLS steps with the shared Lawson–Hanson `stochastic::nnls`, which moves its
+/// coefficients by ≤ 3e-13 relative).
+pub(super) const VERSION: u32 = 2;
 
 /// What a cluster job of this kind asks for by default (channels in parallel; 1.8 s for a 1e6-sample six-axis log here).
 pub(super) const RESOURCES: Resources = Resources {

@@ -1,11 +1,13 @@
 //! The AVLR-like fit: a non-negative sum of noise terms fitted to the Allan variance in log
 //! space (Gauss–Newton steps, each a non-negative least squares).
 
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::AllanError;
 use super::estimator::{AllanPoint, AllanVariance};
 use super::terms::NoiseTerm;
+use crate::stochastic::nnls::nnls;
 use crate::stochastic::process::Process;
 
 /// How the points of [`fit_avlr`] are weighted.
@@ -100,9 +102,9 @@ impl AvlrFit {
 /// residuals (model_i − AVAR_i)/AVAR_i; then Gauss–Newton on the log residuals, each step a
 /// non-negative least-squares problem in the squared coefficients (the log linearised at the
 /// current model), with step halving so the objective never increases; stop when it
-/// decreases by less than 1e-12 relative (at most 100 steps). The small NNLS problems are
-/// solved exactly by trying every support set (at most 2⁵ − 1) with a column-scaled QR least
-/// squares and keeping the best feasible one. Deterministic.
+/// decreases by less than 1e-12 relative (at most 100 steps). The NNLS problems are solved by
+/// the Lawson–Hanson active-set algorithm of `stochastic::nnls` (the one the GMWM uses for its
+/// amplitudes). Deterministic.
 pub fn fit_avlr(av: &AllanVariance, options: &AvlrOptions) -> Result<AvlrFit, AllanError> {
     let terms = &options.terms;
     if terms.is_empty() || (1..terms.len()).any(|i| terms[..i].contains(&terms[i])) {
@@ -199,8 +201,8 @@ pub(crate) struct LogSpaceFit {
 
 /// min over c ≥ 0 of Σ_i w_i (ln Σ_j c_j basis_ij − ln avar_i)², as described at
 /// [`fit_avlr`] (start from the relative-residual NNLS, then Gauss–Newton steps in log space,
-/// each an NNLS problem, with step halving). `basis` has one row per point, at most 5
-/// columns.
+/// each an NNLS problem, with step halving). `basis` has one row per point and one column per
+/// term.
 pub(crate) fn log_space_fit(basis: &[Vec<f64>], avar: &[f64], weights: &[f64]) -> LogSpaceFit {
     let model = |c: &[f64]| basis_model(basis, c);
     let objective = |c: &[f64]| -> f64 {
@@ -217,20 +219,20 @@ pub(crate) fn log_space_fit(basis: &[Vec<f64>], avar: &[f64], weights: &[f64]) -
             })
             .sum()
     };
-    // Weighted rows r_i·√w_i / scale_i and right-hand sides b_i·√w_i.
-    let weighted = |scales: &[f64], rhs: &[f64]| -> (Vec<Vec<f64>>, Vec<f64>) {
-        let rows = basis
-            .iter()
-            .zip(scales)
-            .zip(weights)
-            .map(|((row, s), w)| row.iter().map(|f| f * w.sqrt() / s).collect())
-            .collect();
-        let rhs = rhs.iter().zip(weights).map(|(b, w)| b * w.sqrt()).collect();
-        (rows, rhs)
+    // min ‖diag(√w_i / scale_i)·basis·c − diag(√w_i)·rhs‖ over c ≥ 0.
+    let columns = basis.first().map_or(0, Vec::len);
+    let weighted_nnls = |scales: &[f64], rhs: &[f64]| -> Vec<f64> {
+        let a = DMatrix::from_fn(basis.len(), columns, |i, j| {
+            basis[i][j] * weights[i].sqrt() / scales[i]
+        });
+        let y = DVector::from_iterator(
+            rhs.len(),
+            rhs.iter().zip(weights).map(|(b, w)| b * w.sqrt()),
+        );
+        nnls(&a, &y).0.iter().copied().collect()
     };
     // Start: relative residuals.
-    let (rows, rhs) = weighted(avar, &vec![1.0; avar.len()]);
-    let mut c = nnls(&rows, &rhs);
+    let mut c = weighted_nnls(avar, &vec![1.0; avar.len()]);
     let mut f = objective(&c);
     let mut iterations = 0;
     while iterations < 100 && f.is_finite() && f > 0.0 {
@@ -243,8 +245,7 @@ pub(crate) fn log_space_fit(basis: &[Vec<f64>], avar: &[f64], weights: &[f64]) -
             .zip(avar)
             .map(|(mi, y)| 1.0 + (y / mi).ln())
             .collect();
-        let (rows, rhs) = weighted(&m, &b);
-        let target = nnls(&rows, &rhs);
+        let target = weighted_nnls(&m, &b);
         let mut step = 1.0;
         let mut accepted = None;
         for _ in 0..40 {
@@ -273,98 +274,4 @@ pub(crate) fn log_space_fit(basis: &[Vec<f64>], avar: &[f64], weights: &[f64]) -
         objective: f,
         iterations,
     }
-}
-
-/// min ‖A c − b‖² subject to c ≥ 0, for a few columns (A given by rows), exactly: the optimum
-/// is the unconstrained least-squares solution on its own support, so the best feasible
-/// support-restricted solution over all supports is it. Rank-deficient supports are skipped;
-/// ties keep the earlier support (deterministic).
-fn nnls(rows: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
-    let p = rows.first().map_or(0, Vec::len);
-    let mut best = vec![0.0; p];
-    let mut best_residual: f64 = b.iter().map(|v| v * v).sum();
-    for mask in 1u32..(1 << p) {
-        let support: Vec<usize> = (0..p).filter(|j| mask & (1 << j) != 0).collect();
-        let Some(solution) = least_squares(rows, b, &support) else {
-            continue;
-        };
-        if solution.iter().any(|&v| v < 0.0) {
-            continue;
-        }
-        let residual: f64 = rows
-            .iter()
-            .zip(b)
-            .map(|(row, bi)| {
-                let fit: f64 = support
-                    .iter()
-                    .zip(&solution)
-                    .map(|(&j, s)| row[j] * s)
-                    .sum();
-                (fit - bi).powi(2)
-            })
-            .sum();
-        if residual < best_residual {
-            best_residual = residual;
-            best = vec![0.0; p];
-            for (&j, &s) in support.iter().zip(&solution) {
-                best[j] = s;
-            }
-        }
-    }
-    best
-}
-
-/// Least squares on the columns `support` of A (given by rows) by Householder QR of the
-/// unit-norm-scaled columns; `None` when there are fewer rows than columns or the scaled
-/// matrix is numerically rank deficient.
-fn least_squares(rows: &[Vec<f64>], b: &[f64], support: &[usize]) -> Option<Vec<f64>> {
-    let (m, k) = (rows.len(), support.len());
-    if m < k {
-        return None;
-    }
-    // Column-major copy, scaled to unit norm.
-    let mut cols: Vec<Vec<f64>> = support
-        .iter()
-        .map(|&j| rows.iter().map(|r| r[j]).collect())
-        .collect();
-    let mut scale = Vec::with_capacity(k);
-    for col in &mut cols {
-        let norm = col.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !(norm > 0.0 && norm.is_finite()) {
-            return None;
-        }
-        col.iter_mut().for_each(|v| *v /= norm);
-        scale.push(norm);
-    }
-    let mut rhs = b.to_vec();
-    for j in 0..k {
-        let norm = cols[j][j..].iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm < 1e-12 {
-            return None;
-        }
-        let alpha = if cols[j][j] > 0.0 { -norm } else { norm };
-        let mut v: Vec<f64> = cols[j][j..].to_vec();
-        v[0] -= alpha;
-        let vnorm2: f64 = v.iter().map(|x| x * x).sum();
-        let reflect = |col: &mut [f64]| {
-            let dot: f64 = v.iter().zip(col.iter()).map(|(a, b)| a * b).sum();
-            let f = 2.0 * dot / vnorm2;
-            col.iter_mut().zip(&v).for_each(|(c, a)| *c -= f * a);
-        };
-        if vnorm2 > 0.0 {
-            for col in cols.iter_mut().skip(j) {
-                reflect(&mut col[j..]);
-            }
-            reflect(&mut rhs[j..]);
-        }
-    }
-    let mut x = vec![0.0; k];
-    for j in (0..k).rev() {
-        let mut s = rhs[j];
-        for (i, xi) in x.iter().enumerate().skip(j + 1) {
-            s -= cols[i][j] * xi;
-        }
-        x[j] = s / cols[j][j];
-    }
-    Some(x.iter().zip(&scale).map(|(v, s)| v / s).collect())
 }
