@@ -11,7 +11,8 @@ use std::io::{Cursor, Read};
 use std::path::Path;
 use std::sync::Arc;
 
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 
 use crate::io::error::IoError;
 use crate::suggest::suggest;
@@ -141,21 +142,10 @@ fn read_text_column(path: &Path, name: &str) -> Result<Vec<String>, IoError> {
             df.column(&format!("c{i}")).map_err(fail)?.clone()
         }
         TableFormat::Parquet => {
-            let pl_path = PlRefPath::try_from_path(path).map_err(fail)?;
-            let mut lf =
-                LazyFrame::scan_parquet(pl_path, ScanArgsParquet::default()).map_err(fail)?;
-            let names: Vec<String> = lf
-                .collect_schema()
-                .map_err(fail)?
-                .iter_names()
-                .map(|n| n.to_string())
-                .collect();
-            let i = find_column(&names, name).ok_or_else(|| missing_column(path, name, &names))?;
-            let df = lf
-                .select([col(names[i].as_str()).cast(DataType::String).alias("t")])
-                .collect()
-                .map_err(fail)?;
-            df.column("t").map_err(fail)?.clone()
+            let (_, column) = read_parquet_columns(path, &[name], &DataType::String)?
+                .pop()
+                .expect("one column per request");
+            column
         }
     };
     let ca = df.str().map_err(fail)?;
@@ -364,41 +354,16 @@ fn diagnose_csv(path: &Path, bytes: &[u8], names: &[String], indices: &[usize]) 
 }
 
 fn read_parquet(path: &Path, wanted: &[&str]) -> Result<NumericTable, IoError> {
-    let fail = |e: PolarsError| IoError::file(path, format!("cannot be read as Parquet: {e}"));
-    let pl_path = PlRefPath::try_from_path(path).map_err(fail)?;
-    let lf = LazyFrame::scan_parquet(pl_path, ScanArgsParquet::default()).map_err(fail)?;
-    let mut lf = lf;
-    let schema = lf.collect_schema().map_err(fail)?;
-    let names: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
-    let chosen = wanted
-        .iter()
-        .map(|w| {
-            find_column(&names, w)
-                .map(|i| names[i].clone())
-                .ok_or_else(|| missing_column(path, w, &names))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let exprs: Vec<Expr> = chosen
-        .iter()
-        .enumerate()
-        .map(|(k, n)| {
-            col(n.as_str())
-                .cast(DataType::Float64)
-                .alias(format!("w{k}"))
-        })
-        .collect();
-    let df = lf.select(exprs).collect().map_err(fail)?;
-    let mut columns = Vec::with_capacity(chosen.len());
-    for (k, name) in chosen.iter().enumerate() {
-        let ca = df
-            .column(&format!("w{k}"))
-            .and_then(|c| c.f64().cloned())
+    let mut columns = Vec::with_capacity(wanted.len());
+    for (name, column) in read_parquet_columns(path, wanted, &DataType::Float64)? {
+        let ca = column
+            .f64()
             .map_err(|e| IoError::file(path, format!("column `{name}`: {e}")))?;
         if let Some(row) = ca.iter().position(|v| v.is_none()) {
             return Err(IoError::data(
                 path,
                 row + 1,
-                Some(name),
+                Some(&name),
                 "null or non-numeric value where a number is expected (row number counted from 1)",
             ));
         }
@@ -411,14 +376,66 @@ fn read_parquet(path: &Path, wanted: &[&str]) -> Result<NumericTable, IoError> {
     })
 }
 
+/// The columns of a Parquet file that match `wanted` (see [`find_column`]; a name may be asked
+/// for twice), in request order, each with its name in the file and cast to `dtype` the way
+/// polars casts (non-strict: a value that does not convert becomes null). Only the requested
+/// columns are decoded (the reader's projection).
+fn read_parquet_columns(
+    path: &Path,
+    wanted: &[&str],
+    dtype: &DataType,
+) -> Result<Vec<(String, Column)>, IoError> {
+    let fail = |e: PolarsError| IoError::file(path, format!("cannot be read as Parquet: {e}"));
+    let file = std::fs::File::open(path).map_err(|source| IoError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut reader = ParquetReader::new(file);
+    let names: Vec<String> = reader
+        .schema()
+        .map_err(fail)?
+        .iter_names()
+        .map(|n| n.to_string())
+        .collect();
+    let indices = wanted
+        .iter()
+        .map(|w| find_column(&names, w).ok_or_else(|| missing_column(path, w, &names)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut projection = indices.clone();
+    projection.sort_unstable();
+    projection.dedup();
+    let df = reader
+        .with_projection(Some(projection))
+        .finish()
+        .map_err(fail)?;
+    indices
+        .iter()
+        .map(|&i| {
+            let name = &names[i];
+            df.column(name)
+                .and_then(|c| c.cast(dtype))
+                .map(|c| (name.clone(), c))
+                .map_err(|e| IoError::file(path, format!("column `{name}`: {e}")))
+        })
+        .collect()
+}
+
 /// Write `columns` (name, values) as a Parquet file — used by tests and fixture generators.
 #[cfg(test)]
 pub(crate) fn write_parquet(path: &Path, columns: &[(&str, &[f64])]) {
-    let cols: Vec<Column> = columns
-        .iter()
-        .map(|(n, v)| Column::new((*n).into(), v.to_vec()))
-        .collect();
-    let mut df = DataFrame::new_infer_height(cols).expect("frame");
+    write_parquet_frame(
+        path,
+        columns
+            .iter()
+            .map(|(n, v)| Column::new((*n).into(), v.to_vec()))
+            .collect(),
+    );
+}
+
+/// Write columns of any polars type (text, integers, nulls) as a Parquet file.
+#[cfg(test)]
+fn write_parquet_frame(path: &Path, columns: Vec<Column>) {
+    let mut df = DataFrame::new_infer_height(columns).expect("frame");
     let file = std::fs::File::create(path).expect("create parquet");
     ParquetWriter::new(file)
         .finish(&mut df)
@@ -542,5 +559,52 @@ mod tests {
         let t = read_numeric_columns(&p, &["b"]).unwrap();
         assert_eq!(t.columns, vec![vec![3.0, 4.5]]);
         assert!(read_numeric_columns(&p, &["c"]).is_err());
+    }
+
+    /// Parquet values come back bit for bit (subnormal, signed zero, extremes, NaN), integer
+    /// columns convert exactly, a column may be asked for twice and by the stem of its name,
+    /// a text column filters rows, and a null or a text cell is located by its row.
+    #[test]
+    fn parquet_values_casts_filters_and_bad_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.parquet");
+        let v = [0.1, -0.0, 5e-324, f64::MAX, f64::NAN, -1.0 / 3.0];
+        write_parquet_frame(
+            &p,
+            vec![
+                Column::new("axis".into(), ["X", "Y", "X", "Z", "X", "Y"]),
+                Column::new("v(rad/s)".into(), v.to_vec()),
+                Column::new("n".into(), [1i32, -2, 3, i32::MAX, 0, 7]),
+                Column::new(
+                    "gap".into(),
+                    [Some(1.0), Some(2.0), None, Some(4.0), None, None],
+                ),
+            ],
+        );
+        let t = read_numeric_columns(&p, &["n", "v", "v(rad/s)"]).unwrap();
+        let bits = |c: &[f64]| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(t.columns[0], [1.0, -2.0, 3.0, 2_147_483_647.0, 0.0, 7.0]);
+        assert_eq!(bits(&t.columns[1]), bits(&v));
+        assert_eq!(bits(&t.columns[2]), bits(&v));
+        assert_eq!((t.first_data_line, t.line_of(5)), (None, 6));
+
+        let f = RowFilter {
+            column: "axis".into(),
+            value: "X".into(),
+        };
+        let t = read_filtered_columns(&p, &["v"], &f).unwrap();
+        assert_eq!(bits(&t.columns[0]), bits(&[v[0], v[2], v[4]]));
+        // Rows 1, 3 and 5 of the file (counted from 1).
+        assert_eq!((t.line_of(0), t.line_of(1), t.line_of(2)), (1, 3, 5));
+
+        let e = read_numeric_columns(&p, &["gap"]).unwrap_err().to_string();
+        assert!(e.contains("t.parquet:3 (column `gap`): null"), "{e}");
+        let e = read_numeric_columns(&p, &["axis"]).unwrap_err().to_string();
+        assert!(
+            e.contains("t.parquet:1 (column `axis`): null or non-numeric"),
+            "{e}"
+        );
+        let e = read_numeric_columns(&p, &["vv"]).unwrap_err().to_string();
+        assert!(e.contains("has no column `vv`"), "{e}");
     }
 }
