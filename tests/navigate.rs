@@ -109,24 +109,29 @@ fn nav_sim_writes_table_6_the_solutions_and_the_drift_curves_of_both_variants() 
 fn over_realisations_the_true_model_filter_is_consistent_and_beats_the_standard_one() {
     // nav-sim's two filters on N = 20 realisations of the drive (new IMU error paths and GNSS
     // noise each): the filter built from the true model (plus turn-on bias states) must be
-    // consistent — position ANEES over the outage epochs inside its 95 % χ² band for
-    // 20 × 3 dof — and its mean RMS of the per-outage maxima below the standard filter's
+    // consistent — position and attitude ANEES over the outage epochs inside their 95 % χ²
+    // band for 20 × 3 dof — and its mean RMS of the per-outage maxima below the standard filter's
     // with the whole 95 % bootstrap interval of the ratio below 1.
     let (s, out) = run_pipeline_with("nav-sim.toml", &["study.realisations=20", "study.seed=500"]);
     let study = &s["studies"][0];
     assert_eq!(study["realisations"], 20);
     let consistency = study["consistency"].as_array().unwrap();
-    let extended = consistency
-        .iter()
-        .find(|c| c["variant"] == "extended")
-        .unwrap();
-    let (a, lo, hi) = (
-        extended["anees"]["overall"].as_f64().unwrap(),
-        extended["anees"]["band"][0].as_f64().unwrap(),
-        extended["anees"]["band"][1].as_f64().unwrap(),
-    );
-    eprintln!("extended: ANEES {a:.2}, band [{lo:.2}, {hi:.2}]");
-    assert!((lo..=hi).contains(&a), "ANEES {a} outside [{lo}, {hi}]");
+    for quantity in ["position", "attitude"] {
+        let extended = consistency
+            .iter()
+            .find(|c| c["variant"] == "extended" && c["quantity"] == quantity)
+            .unwrap();
+        let (a, lo, hi) = (
+            extended["anees"]["overall"].as_f64().unwrap(),
+            extended["anees"]["band"][0].as_f64().unwrap(),
+            extended["anees"]["band"][1].as_f64().unwrap(),
+        );
+        eprintln!("extended: {quantity} ANEES {a:.2}, band [{lo:.2}, {hi:.2}]");
+        assert!(
+            (lo..=hi).contains(&a),
+            "{quantity} ANEES {a} outside [{lo}, {hi}]"
+        );
+    }
     let pair = study["pairs"]
         .as_array()
         .unwrap()
@@ -188,19 +193,24 @@ fn the_nhc_cuts_the_outage_error_of_a_car_that_obeys_it_and_stays_consistent() {
     // nav-nhc: the true-model filter with and without the NHC on N = 20 realisations of a
     // drive with no lateral or vertical body velocity. The NHC must cut the mean RMS of the
     // per-outage maxima — the whole 95 % bootstrap interval of the ratio without/with above
-    // 1 — and both filters' position ANEES over the outage epochs must lie inside its 95 %
-    // χ² band for 20 × 3 dof.
+    // 1 — and both filters' position and attitude ANEES over the outage epochs must lie
+    // inside their 95 % χ² band for 20 × 3 dof.
     let (s, _) = run_pipeline("nav-nhc.toml");
     let study = &s["studies"][0];
     assert_eq!(study["realisations"], 20);
-    for c in study["consistency"].as_array().unwrap() {
+    let consistency = study["consistency"].as_array().unwrap();
+    assert_eq!(consistency.len(), 4, "2 variants × position, attitude");
+    for c in consistency {
         let a = &c["anees"];
         let (x, lo, hi) = (
             a["overall"].as_f64().unwrap(),
             a["band"][0].as_f64().unwrap(),
             a["band"][1].as_f64().unwrap(),
         );
-        eprintln!("{}: ANEES {x:.2}, band [{lo:.2}, {hi:.2}]", c["variant"]);
+        eprintln!(
+            "{} {}: ANEES {x:.2}, band [{lo:.2}, {hi:.2}]",
+            c["variant"], c["quantity"]
+        );
         assert!((lo..=hi).contains(&x), "{c}");
     }
     let pair = study["pairs"]

@@ -119,7 +119,7 @@ fn check(s: &serde_json::Value, out: &Path) {
             .as_array()
             .unwrap()
             .iter()
-            .find(|c| c["variant"] == v)
+            .find(|c| c["variant"] == v && c["quantity"] == "position")
             .unwrap();
         let a = &c["anees"];
         (

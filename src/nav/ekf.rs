@@ -202,8 +202,8 @@ pub struct EkfEpoch {
     pub pos_cov_ned_m2: Matrix3<f64>,
     /// σ of the velocity error, NED [m/s].
     pub vel_sd_ned_m_s: [f64; 3],
-    /// σ of the attitude error φ about N, E, D [rad].
-    pub att_sd_rad: [f64; 3],
+    /// Covariance of the attitude error φ about N, E, D [rad²].
+    pub att_cov_rad2: Matrix3<f64>,
     /// Per-axis bias estimates (sum of the bias-type states), gyro x, y, z [rad/s], accel
     /// x, y, z [m/s²].
     pub bias: [f64; 6],
@@ -223,6 +223,11 @@ impl EkfEpoch {
     /// σ of the position error north, east, down [m].
     pub fn pos_sd_ned_m(&self) -> [f64; 3] {
         std::array::from_fn(|i| self.pos_cov_ned_m2[(i, i)].sqrt())
+    }
+
+    /// σ of the attitude error φ about N, E, D [rad].
+    pub fn att_sd_rad(&self) -> [f64; 3] {
+        std::array::from_fn(|i| self.att_cov_rad2[(i, i)].sqrt())
     }
 
     /// Roll, pitch, yaw [rad].
@@ -1102,7 +1107,7 @@ impl Ekf {
             state: self.nav,
             pos_cov_ned_m2: a.fixed_view::<3, 3>(POS, POS).into_owned(),
             vel_sd_ned_m_s: std::array::from_fn(|i| a[(VEL + i, VEL + i)].sqrt()),
-            att_sd_rad: std::array::from_fn(|i| a[(ATT + i, ATT + i)].sqrt()),
+            att_cov_rad2: a.fixed_view::<3, 3>(ATT, ATT).into_owned(),
             bias,
             bias_sd: bias_var.map(|v| v.max(0.0).sqrt()),
             scale,

@@ -423,6 +423,8 @@ pub struct SolutionPoint {
     pub state: NavState,
     /// Covariance of the IMU position error, NED [m²], if known.
     pub pos_cov_ned_m2: Option<Matrix3<f64>>,
+    /// Covariance of the attitude error φ about N, E, D [rad²], if known.
+    pub att_cov_rad2: Option<Matrix3<f64>>,
 }
 
 impl From<&EkfEpoch> for SolutionPoint {
@@ -431,6 +433,7 @@ impl From<&EkfEpoch> for SolutionPoint {
             time_s: e.time_s,
             state: e.state,
             pos_cov_ned_m2: Some(e.pos_cov_ned_m2),
+            att_cov_rad2: Some(e.att_cov_rad2),
         }
     }
 }
@@ -482,6 +485,12 @@ pub struct ErrorSample {
     pub sd_ned_m: Option<[f64; 3]>,
     /// Position NEES δᵀ P⁻¹ δ.
     pub nees: Option<f64>,
+    /// Attitude NEES φᵀ P_φ⁻¹ φ, when the reference has attitude and the solution an attitude
+    /// covariance; φ [rad] is the rotation vector of q_solution ⊗ q_reference⁻¹, the
+    /// navigation-frame misalignment the filter's φ states describe (up to sign, which the
+    /// quadratic form does not see).
+    #[serde(default)]
+    pub att_nees: Option<f64>,
 }
 
 impl ErrorSample {
@@ -667,7 +676,7 @@ fn check_increasing(times: impl Iterator<Item = f64>, what: &str) -> Result<(), 
 fn error_at(
     time_s: f64,
     sol: &NavState,
-    cov: Option<&Matrix3<f64>>,
+    cov: Covariances,
     ref_pos: &Geodetic,
     ref_att: Option<&UnitQuaternion<f64>>,
     point_b: &Vector3<f64>,
@@ -684,13 +693,16 @@ fn error_at(
         let b = euler_from_quat(q);
         std::array::from_fn(|i| wrap_pi(a[i] - b[i]))
     });
-    let (sd_ned_m, nees) = match cov {
+    let (sd_ned_m, nees) = match cov.pos_ned_m2 {
         Some(p) => {
             let sd = std::array::from_fn(|i| p[(i, i)].sqrt());
-            let nees = p.cholesky().map(|c| d.dot(&c.solve(&d)));
-            (Some(sd), nees)
+            (Some(sd), quadratic_form(&p, &d))
         }
         None => (None, None),
+    };
+    let att_nees = match (ref_att, cov.att_rad2) {
+        (Some(q), Some(p)) => quadratic_form(&p, &(sol.att * q.inverse()).scaled_axis()),
+        _ => None,
     };
     ErrorSample {
         time_s,
@@ -699,7 +711,40 @@ fn error_at(
         att_rad,
         sd_ned_m,
         nees,
+        att_nees,
     }
+}
+
+/// The covariances of a solution epoch that the NEES needs.
+#[derive(Clone, Copy, Debug, Default)]
+struct Covariances {
+    /// Position error, NED [m²].
+    pos_ned_m2: Option<Matrix3<f64>>,
+    /// Attitude error φ, N, E, D [rad²].
+    att_rad2: Option<Matrix3<f64>>,
+}
+
+impl Covariances {
+    fn of(s: &SolutionPoint) -> Self {
+        Self {
+            pos_ned_m2: s.pos_cov_ned_m2,
+            att_rad2: s.att_cov_rad2,
+        }
+    }
+
+    /// Linear interpolation a fraction `u` of the way to `b` (`None` unless both are known).
+    fn lerp(self, b: Self, u: f64) -> Self {
+        let mix = |x: Option<Matrix3<f64>>, y: Option<Matrix3<f64>>| Some(x? + (y? - x?) * u);
+        Self {
+            pos_ned_m2: mix(self.pos_ned_m2, b.pos_ned_m2),
+            att_rad2: mix(self.att_rad2, b.att_rad2),
+        }
+    }
+}
+
+/// xᵀ P⁻¹ x, `None` if P is not positive definite.
+fn quadratic_form(p: &Matrix3<f64>, x: &Vector3<f64>) -> Option<f64> {
+    p.cholesky().map(|c| x.dot(&c.solve(x)))
 }
 
 /// The errors of `solution` against `reference` at the aligned epochs.
@@ -732,7 +777,7 @@ fn samples(
                 out.push(error_at(
                     s.time_s,
                     &s.state,
-                    s.pos_cov_ned_m2.as_ref(),
+                    Covariances::of(s),
                     &pos,
                     att.as_ref(),
                     &point_b,
@@ -748,7 +793,7 @@ fn samples(
                 };
                 let a = &solution[i];
                 let (state, cov) = if u == 0.0 {
-                    (a.state, a.pos_cov_ned_m2)
+                    (a.state, Covariances::of(a))
                 } else {
                     let b = &solution[i + 1];
                     let state = NavState {
@@ -756,16 +801,12 @@ fn samples(
                         vel_ned_m_s: a.state.vel_ned_m_s.lerp(&b.state.vel_ned_m_s, u),
                         att: a.state.att.slerp(&b.state.att, u),
                     };
-                    let cov = match (a.pos_cov_ned_m2, b.pos_cov_ned_m2) {
-                        (Some(pa), Some(pb)) => Some(pa + (pb - pa) * u),
-                        _ => None,
-                    };
-                    (state, cov)
+                    (state, Covariances::of(a).lerp(Covariances::of(b), u))
                 };
                 out.push(error_at(
                     r.time_s,
                     &state,
-                    cov.as_ref(),
+                    cov,
                     &r.pos,
                     r.att.as_ref(),
                     &point_b,
@@ -1275,6 +1316,7 @@ mod tests {
                         ..e.state
                     },
                     pos_cov_ned_m2: Some(Matrix3::identity()),
+                    att_cov_rad2: None,
                 }
             })
             .collect()
@@ -1282,6 +1324,56 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64, what: &str) {
         assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");
+    }
+
+    #[test]
+    fn attitude_nees_is_the_squared_heading_error_over_its_variance() {
+        // The profile's heading error is 0.001 τ rad about D (roll and pitch of both zero), so
+        // φ = (0, 0, ±0.001 τ) and with P_φ = diag(1e-6, 1e-6, 4e-6) rad² NEES = τ² / 4.
+        let truth = truth(0.1);
+        let mut sol = solution(&truth);
+        for p in &mut sol {
+            p.att_cov_rad2 = Some(Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, 4e-6)));
+        }
+        let report = evaluate(
+            &sol,
+            &Reference::from_truth(&truth),
+            &windows(),
+            &EvalOptions::default(),
+        )
+        .unwrap();
+        let mut checked = 0;
+        for s in report.samples.iter().filter(|s| s.outage == Some(0)) {
+            let tau = s.time_s - 20.0;
+            close(
+                s.att_nees.unwrap(),
+                tau * tau / 4.0,
+                1e-9 * (1.0 + tau * tau),
+                "NEES",
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 200);
+        // Outside the first outage the heading error is zero.
+        assert!(
+            report
+                .samples
+                .iter()
+                .filter(|s| s.outage != Some(0))
+                .all(|s| s.att_nees.unwrap() < 1e-18)
+        );
+        // Without a reference attitude there is no attitude NEES.
+        let fixes = Reference::from_truth(&truth);
+        let no_att = Reference {
+            epochs: fixes
+                .epochs
+                .iter()
+                .map(|e| RefEpoch { att: None, ..*e })
+                .collect(),
+            ..fixes
+        };
+        let report = evaluate(&sol, &no_att, &windows(), &EvalOptions::default()).unwrap();
+        assert!(report.samples.iter().all(|s| s.att_nees.is_none()));
     }
 
     #[test]
@@ -1452,6 +1544,7 @@ mod tests {
                 time_s: e.time_s,
                 state: e.state,
                 pos_cov_ned_m2: None,
+                att_cov_rad2: None,
             })
             .collect();
         let r = evaluate(

@@ -346,6 +346,7 @@ mod tests {
             att_rad: None,
             sd_ned_m: None,
             nees: None,
+            att_nees: None,
         }
     }
 

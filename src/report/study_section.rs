@@ -1,13 +1,13 @@
 //! The Monte-Carlo study's part of a drive's navigation section: Table 6 over N realisations
 //! (mean [5th, 95th percentile] of the maximum horizontal error per outage and variant, and
 //! of its RMS over the outages), the paired comparison of the variants with its interval,
-//! the position ANEES of each variant with its χ² band, and a strip plot of the realisations'
+//! the position and attitude ANEES of each variant with its χ² band, and a strip plot of the realisations'
 //! maxima per outage.
 
 use crate::report::figures::figure;
 use crate::report::model::{Block, Cell, Column, Figure, Table};
 use crate::report::plots::{Plot, PlotAxis, PlotError, Series, Stroke};
-use crate::stages::study::{StudySummary, verdict};
+use crate::stages::study::StudySummary;
 
 /// Horizontal spread of the variants' strips around an outage's number (in outage units).
 const STRIP_WIDTH: f64 = 0.5;
@@ -16,40 +16,13 @@ const STRIP_WIDTH: f64 = 0.5;
 pub fn blocks(s: &StudySummary) -> Result<Vec<Block>, PlotError> {
     let mut blocks = vec![Block::Table(table(s))];
     for p in s.pairs.iter().filter(|p| p.outage == "all") {
-        let c = &p.comparison;
         blocks.push(Block::Note {
-            text: format!(
-                "Mean over {} realisations of the RMS of the per-outage maxima, `{}` / `{}`: {:.3} ({:.0} % bootstrap BCa interval [{:.3}, {:.3}], {} resamples); `{}` has the smaller RMS on {:.0} % of the realisations (Wilson interval [{:.0} %, {:.0} %]).",
-                c.realisations,
-                p.variant_a,
-                p.variant_b,
-                c.ratio_of_means,
-                100.0 * s.confidence,
-                c.ratio_ci_low,
-                c.ratio_ci_high,
-                c.options.resamples,
-                p.variant_a,
-                100.0 * c.a_below_b.share,
-                100.0 * c.a_below_b.ci_low,
-                100.0 * c.a_below_b.ci_high,
-            ),
+            text: s.pair_sentence(p),
         });
     }
     for c in &s.consistency {
-        let a = &c.anees;
         blocks.push(Block::Note {
-            text: format!(
-                "`{}`: position ANEES over the outage epochs {:.2} (3 dof; {:.0} % band for {} realisations [{:.2}, {:.2}]): {}; {:.0} % of the {} epochs inside the band.",
-                c.variant,
-                a.overall,
-                100.0 * s.confidence,
-                a.realisations,
-                a.band.0,
-                a.band.1,
-                verdict(a),
-                100.0 * a.epochs_inside,
-                a.epochs,
-            ),
+            text: s.consistency_sentence(c),
         });
     }
     blocks.push(Block::Figure(strip_figure(s)?));

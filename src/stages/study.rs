@@ -8,7 +8,7 @@
 //! error over the realisations, and the same of its RMS over the outages ("rms"); per pair of
 //! variants the ratio of the means with its bootstrap interval and the share of realisations
 //! the first wins ([`crate::stochastic::summary_stats`]); per variant the ANEES of the
-//! position error at the outage epochs with its χ² band. Realisations run in parallel;
+//! position and of the attitude error at the outage epochs with its χ² band. Realisations run in parallel;
 //! the result does not depend on the thread count.
 //!
 //! Writes `<drive>/navigation/study.csv`, `paired.csv`, `consistency.csv` and
@@ -39,8 +39,9 @@ use crate::stochastic::summary_stats::{
 /// The kind's name in stage ids.
 pub(super) const NAME: &str = "study";
 
-/// Version of this stage's algorithm; bump when its outputs would change.
-pub(super) const VERSION: u32 = 1;
+/// Version of this stage's algorithm; bump when its outputs would change (2: the attitude
+/// ANEES).
+pub(super) const VERSION: u32 = 2;
 
 /// What a cluster job of this kind asks for by default (N realisations × variants of a
 /// drive: 50 × 2 of a 30-minute 200 Hz drive in under a minute on 2 cores here).
@@ -53,8 +54,8 @@ pub(super) const RESOURCES: Resources = Resources {
 /// The random stream of the outage-start jitter ("JITR").
 const JITTER_STREAM: u64 = 0x4a49_5452;
 
-/// Degrees of freedom of the position NEES.
-const POSITION_DOF: usize = 3;
+/// Degrees of freedom of the position and of the attitude NEES.
+const NEES_DOF: usize = 3;
 
 /// One variant on one realisation.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -62,7 +63,35 @@ struct VariantResult {
     /// Maximum horizontal error per outage [m] (`None`: not evaluated).
     max_horizontal_m: Vec<Option<f64>>,
     /// Position NEES at the outage epochs, outage by outage.
-    nees: Vec<Vec<f64>>,
+    position_nees: Vec<Vec<f64>>,
+    /// Attitude NEES at the same epochs (empty where the truth has no attitude).
+    attitude_nees: Vec<Vec<f64>>,
+}
+
+/// What a NEES measures.
+#[derive(Clone, Copy, Debug)]
+enum Quantity {
+    Position,
+    Attitude,
+}
+
+impl Quantity {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Attitude => "attitude",
+        }
+    }
+}
+
+impl VariantResult {
+    /// The NEES of `quantity` at the outage epochs, outage by outage.
+    fn nees(&self, quantity: Quantity) -> &[Vec<f64>] {
+        match quantity {
+            Quantity::Position => &self.position_nees,
+            Quantity::Attitude => &self.attitude_nees,
+        }
+    }
 }
 
 /// One realisation.
@@ -96,12 +125,15 @@ pub struct PairRow {
     pub comparison: PairedComparison,
 }
 
-/// The consistency of one variant over the realisations.
+/// The consistency of one variant's position or attitude error over the realisations.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct VariantConsistency {
     pub variant: String,
-    /// Position ANEES at the outage epochs (epochs aligned by their index inside each
-    /// outage, as many per outage as the shortest realisation has).
+    /// `position` (NED error [m] against the position covariance) or `attitude` (the
+    /// misalignment φ [rad] against the covariance of the φ states).
+    pub quantity: String,
+    /// ANEES at the outage epochs (epochs aligned by their index inside each outage, as many
+    /// per outage as the shortest realisation has).
     pub anees: Anees,
 }
 
@@ -275,10 +307,15 @@ fn realise(
         };
         let run = filter_variant(&input, &unit.nav, model.clone())
             .map_err(|e| DriveError(format!("realisation {r}: {e}")))?;
-        let mut nees = vec![Vec::new(); windows.len()];
+        let mut position_nees = vec![Vec::new(); windows.len()];
+        let mut attitude_nees = vec![Vec::new(); windows.len()];
         for s in &run.report.samples {
-            if let (Some(o), Some(e)) = (s.outage, s.nees) {
-                nees[o].push(e);
+            let Some(o) = s.outage else { continue };
+            if let Some(e) = s.nees {
+                position_nees[o].push(e);
+            }
+            if let Some(e) = s.att_nees {
+                attitude_nees[o].push(e);
             }
         }
         variants.push(VariantResult {
@@ -291,7 +328,8 @@ fn realise(
                         .map(|o| o.max_horizontal_m)
                 })
                 .collect(),
-            nees,
+            position_nees,
+            attitude_nees,
         });
     }
     Ok(Realisation {
@@ -392,29 +430,15 @@ fn summarise(
     }
     let mut consistency = Vec::new();
     for (v, name) in names.iter().enumerate() {
-        // Epoch k of outage o aligned over the realisations, cut to the shortest.
-        let per_outage: Vec<usize> = (0..outages)
-            .map(|o| {
-                realisations
-                    .iter()
-                    .map(|r| r.variants[v].nees[o].len())
-                    .min()
-                    .unwrap_or(0)
-            })
-            .collect();
-        let rows: Vec<Vec<f64>> = realisations
-            .iter()
-            .map(|r| {
-                (0..outages)
-                    .flat_map(|o| r.variants[v].nees[o][..per_outage[o]].iter().copied())
-                    .collect()
-            })
-            .collect();
-        if rows.first().is_some_and(|r| !r.is_empty()) {
-            consistency.push(VariantConsistency {
-                variant: name.clone(),
-                anees: anees(&rows, POSITION_DOF, study.confidence)?,
-            });
+        for quantity in [Quantity::Position, Quantity::Attitude] {
+            let rows = aligned(realisations, outages, |r| r.variants[v].nees(quantity));
+            if rows.first().is_some_and(|r| !r.is_empty()) {
+                consistency.push(VariantConsistency {
+                    variant: name.clone(),
+                    quantity: quantity.name().to_owned(),
+                    anees: anees(&rows, NEES_DOF, study.confidence)?,
+                });
+            }
         }
     }
     Ok(StudySummary {
@@ -432,6 +456,33 @@ fn summarise(
         pairs,
         consistency,
     })
+}
+
+/// Per realisation the NEES `nees(r)[o][k]` of the epochs inside the outages, epoch k of
+/// outage o aligned over the realisations and cut to the shortest realisation's count.
+fn aligned<'a>(
+    realisations: &'a [Realisation],
+    outages: usize,
+    nees: impl Fn(&'a Realisation) -> &'a [Vec<f64>],
+) -> Vec<Vec<f64>> {
+    let per_outage: Vec<usize> = (0..outages)
+        .map(|o| {
+            realisations
+                .iter()
+                .map(|r| nees(r).get(o).map_or(0, Vec::len))
+                .min()
+                .unwrap_or(0)
+        })
+        .collect();
+    realisations
+        .iter()
+        .map(|r| {
+            (0..outages)
+                .flat_map(|o| nees(r).get(o).map_or(&[][..], |e| &e[..per_outage[o]]))
+                .copied()
+                .collect()
+        })
+        .collect()
 }
 
 /// `study.csv`: outage, variant, realisations, mean_m, median_m, p05_m, p95_m.
@@ -491,11 +542,12 @@ fn paired_table(s: &StudySummary) -> CsvTable {
     t
 }
 
-/// `consistency.csv`: per variant the position ANEES at the outage epochs, its band and
-/// verdict.
+/// `consistency.csv`: per variant and quantity (position, attitude) the ANEES at the outage
+/// epochs, its band and verdict.
 fn consistency_table(s: &StudySummary) -> CsvTable {
     let mut t = CsvTable::new(&[
         "variant",
+        "quantity",
         "realisations",
         "epochs",
         "dof",
@@ -509,6 +561,7 @@ fn consistency_table(s: &StudySummary) -> CsvTable {
         let a = &c.anees;
         t.push(vec![
             c.variant.clone(),
+            c.quantity.clone(),
             a.realisations.to_string(),
             a.epochs.to_string(),
             a.dof.to_string(),
@@ -523,7 +576,7 @@ fn consistency_table(s: &StudySummary) -> CsvTable {
 }
 
 /// `consistent`, `optimistic` or `pessimistic`.
-pub(crate) fn verdict(a: &Anees) -> &'static str {
+fn verdict(a: &Anees) -> &'static str {
     use crate::stochastic::summary_stats::Consistency;
     match a.consistency {
         Consistency::Consistent => "consistent",
@@ -608,34 +661,52 @@ pub(crate) fn text(s: &StudySummary) -> String {
         let _ = writeln!(t);
     }
     for p in s.pairs.iter().filter(|p| p.outage == "all") {
+        let _ = writeln!(t, "  {}", s.pair_sentence(p));
+    }
+    for c in &s.consistency {
+        let _ = writeln!(t, "  {}", s.consistency_sentence(c));
+    }
+    t
+}
+
+impl StudySummary {
+    /// The paired comparison of `p` over the realisations, in words (summary.txt and the
+    /// report).
+    pub(crate) fn pair_sentence(&self, p: &PairRow) -> String {
         let c = &p.comparison;
-        let _ = writeln!(
-            t,
-            "  {}/{} ratio of mean RMS {:.3}, {:.0} % interval [{:.3}, {:.3}]; {} wins {:.0} % of realisations [{:.0} %, {:.0} %]",
+        format!(
+            "Mean over {} realisations of the RMS of the per-outage maxima, `{}` / `{}`: {:.3} ({:.0} % bootstrap BCa interval [{:.3}, {:.3}], {} resamples); `{}` has the smaller RMS on {:.0} % of the realisations (Wilson interval [{:.0} %, {:.0} %]).",
+            c.realisations,
             p.variant_a,
             p.variant_b,
             c.ratio_of_means,
-            100.0 * s.confidence,
+            100.0 * self.confidence,
             c.ratio_ci_low,
             c.ratio_ci_high,
+            c.options.resamples,
             p.variant_a,
             100.0 * c.a_below_b.share,
             100.0 * c.a_below_b.ci_low,
-            100.0 * c.a_below_b.ci_high
-        );
+            100.0 * c.a_below_b.ci_high,
+        )
     }
-    for c in &s.consistency {
+
+    /// The ANEES of `c` against its band, in words.
+    pub(crate) fn consistency_sentence(&self, c: &VariantConsistency) -> String {
         let a = &c.anees;
-        let _ = writeln!(
-            t,
-            "  {}: position ANEES in outages {:.2}, band [{:.2}, {:.2}] for {} realisations × 3 dof: {}",
+        format!(
+            "`{}`: {} ANEES over the outage epochs {:.2} ({} dof; {:.0} % band for {} realisations [{:.2}, {:.2}]): {}; {:.0} % of the {} epochs inside the band.",
             c.variant,
+            c.quantity,
             a.overall,
+            a.dof,
+            100.0 * self.confidence,
+            a.realisations,
             a.band.0,
             a.band.1,
-            a.realisations,
-            verdict(a)
-        );
+            verdict(a),
+            100.0 * a.epochs_inside,
+            a.epochs,
+        )
     }
-    t
 }

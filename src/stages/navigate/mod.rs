@@ -40,8 +40,9 @@ pub(crate) use tables::{SUMMARY_STATS, comparison_table};
 pub(super) const NAME: &str = "navigate";
 
 /// Version of this stage's algorithm; bump when its outputs would change (2: the drive is
-/// the `drive` stage's; 3: outage sets, land-vehicle constraints, noise scale).
-pub(super) const VERSION: u32 = 3;
+/// the `drive` stage's; 3: outage sets, land-vehicle constraints, noise scale; 4: the
+/// attitude covariance in the solution, the attitude NEES).
+pub(super) const VERSION: u32 = 4;
 
 /// What a cluster job of this kind asks for by default (one filter, single-threaded: 1 s per 360k epochs of 39 states here).
 pub(super) const RESOURCES: Resources = Resources {

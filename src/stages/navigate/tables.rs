@@ -64,6 +64,7 @@ pub(super) fn solution_table(v: &VariantRun) -> CsvTable {
     for e in &v.solution.epochs {
         let [roll, pitch, yaw] = e.euler_rad().map(f64::to_degrees);
         let sd = e.pos_sd_ned_m();
+        let att_sd = e.att_sd_rad();
         let mut row = vec![
             num(e.time_s),
             num(e.state.pos.lat_rad.to_degrees()),
@@ -81,9 +82,9 @@ pub(super) fn solution_table(v: &VariantRun) -> CsvTable {
             num(e.vel_sd_ned_m_s[0]),
             num(e.vel_sd_ned_m_s[1]),
             num(e.vel_sd_ned_m_s[2]),
-            num(e.att_sd_rad[0].to_degrees()),
-            num(e.att_sd_rad[1].to_degrees()),
-            num(e.att_sd_rad[2].to_degrees()),
+            num(att_sd[0].to_degrees()),
+            num(att_sd[1].to_degrees()),
+            num(att_sd[2].to_degrees()),
             e.gnss_updated.to_string(),
             e.in_outage.to_string(),
         ];
