@@ -34,9 +34,13 @@ pub(super) const NAME: &str = "characterise";
 /// coefficients by ≤ 3e-13 relative).
 pub(super) const VERSION: u32 = 2;
 
-/// What a cluster job of this kind asks for by default (channels in parallel; 1.8 s for a 1e6-sample six-axis log here).
+/// What a cluster job of this kind asks for by default: one core (1.8 s for a 1e6-sample
+/// six-axis log on two cores here). Through a cluster the parallelism is across units: with
+/// one core per job a 2-core node runs two units' stages at once and overlaps their serial
+/// parts (the 16-unit benchmark: 1.30 × the local run with one core, 1.57 × with two;
+/// docs/cluster.md). A pipeline of one large unit can ask for more in `[executor.slurm]`.
 pub(super) const RESOURCES: Resources = Resources {
-    cpus: 2,
+    cpus: 1,
     memory_mib: 4096,
     time_min: 30,
 };

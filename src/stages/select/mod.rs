@@ -27,9 +27,11 @@ pub(super) const NAME: &str = "select";
 /// Version of this stage's algorithm; bump when its outputs would change.
 pub(super) const VERSION: u32 = 1;
 
-/// What a cluster job of this kind asks for by default (axes × models in parallel; paper-44 on six axes in 6–9 s here).
+/// What a cluster job of this kind asks for by default: one core, as `characterise` (paper-44
+/// on six axes in 6–9 s on two cores here; axes × models run in parallel inside the stage
+/// when it is given more).
 pub(super) const RESOURCES: Resources = Resources {
-    cpus: 2,
+    cpus: 1,
     memory_mib: 2048,
     time_min: 60,
 };
