@@ -105,6 +105,27 @@ fn nav_sim_writes_table_6_the_solutions_and_the_drift_curves_of_both_variants() 
     assert!(out.path().join("navigation.json").is_file());
 }
 
+/// A study's paired comparison over the RMS of all outages ("all"), which must be
+/// `variant_a` against `variant_b`: the ratio of means and its interval.
+fn overall_ratio(study: &serde_json::Value, variant_a: &str, variant_b: &str) -> (f64, f64, f64) {
+    let pair = study["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["outage"] == "all")
+        .unwrap();
+    assert_eq!(
+        (pair["variant_a"].as_str(), pair["variant_b"].as_str()),
+        (Some(variant_a), Some(variant_b))
+    );
+    let c = &pair["comparison"];
+    (
+        c["ratio_of_means"].as_f64().unwrap(),
+        c["ratio_ci_low"].as_f64().unwrap(),
+        c["ratio_ci_high"].as_f64().unwrap(),
+    )
+}
+
 #[test]
 fn over_realisations_the_true_model_filter_is_consistent_and_beats_the_standard_one() {
     // nav-sim's two filters on N = 20 realisations of the drive (new IMU error paths and GNSS
@@ -132,22 +153,7 @@ fn over_realisations_the_true_model_filter_is_consistent_and_beats_the_standard_
             "{quantity} ANEES {a} outside [{lo}, {hi}]"
         );
     }
-    let pair = study["pairs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["outage"] == "all")
-        .unwrap();
-    assert_eq!(
-        (pair["variant_a"].as_str(), pair["variant_b"].as_str()),
-        (Some("extended"), Some("standard"))
-    );
-    let c = &pair["comparison"];
-    let (r, r_lo, r_hi) = (
-        c["ratio_of_means"].as_f64().unwrap(),
-        c["ratio_ci_low"].as_f64().unwrap(),
-        c["ratio_ci_high"].as_f64().unwrap(),
-    );
+    let (r, r_lo, r_hi) = overall_ratio(study, "extended", "standard");
     eprintln!(
         "extended/standard mean RMS ratio {r:.3} [{r_lo:.3}, {r_hi:.3}] over 20 realisations"
     );
@@ -213,22 +219,7 @@ fn the_nhc_cuts_the_outage_error_of_a_car_that_obeys_it_and_stays_consistent() {
         );
         assert!((lo..=hi).contains(&x), "{c}");
     }
-    let pair = study["pairs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["outage"] == "all")
-        .unwrap();
-    assert_eq!(
-        (pair["variant_a"].as_str(), pair["variant_b"].as_str()),
-        (Some("truth"), Some("truth_nhc"))
-    );
-    let c = &pair["comparison"];
-    let (r, lo, hi) = (
-        c["ratio_of_means"].as_f64().unwrap(),
-        c["ratio_ci_low"].as_f64().unwrap(),
-        c["ratio_ci_high"].as_f64().unwrap(),
-    );
+    let (r, lo, hi) = overall_ratio(study, "truth", "truth_nhc");
     eprintln!("truth/truth_nhc mean RMS ratio {r:.3} [{lo:.3}, {hi:.3}] over 20 realisations");
     assert!(lo > 1.0 && lo <= r && r <= hi, "{r} [{lo}, {hi}]");
     // The constrained variant made its updates (10 Hz outside standstills over 1200 s) and
