@@ -75,7 +75,7 @@ fn start_spec(v: &mut Validator, raw: crate::config::schema::RawStart) -> Option
             v.report(
                 span,
                 format!("unknown start attitude `{other}`"),
-                Some(suggestion(other, &["level", "truth"])),
+                Some(choices_help(other, &["level", "truth"])),
             );
             return None;
         }
@@ -92,7 +92,7 @@ fn start_spec(v: &mut Validator, raw: crate::config::schema::RawStart) -> Option
             v.report(
                 span,
                 format!("unknown gyro bias treatment `{other}`"),
-                Some(suggestion(other, &["rest", "none"])),
+                Some(choices_help(other, &["rest", "none"])),
             );
             return None;
         }
@@ -101,14 +101,6 @@ fn start_spec(v: &mut Validator, raw: crate::config::schema::RawStart) -> Option
         attitude,
         remove_rest_gyro_bias,
     })
-}
-
-/// "did you mean …?" among `allowed`, else the list.
-fn suggestion(value: &str, allowed: &[&str]) -> String {
-    match suggest(value, allowed) {
-        Some(s) => format!("did you mean `{s}`?"),
-        None => format!("use one of: {}", allowed.join(", ")),
-    }
 }
 
 /// Validate `[unit.nav]` (defaults when absent).

@@ -716,7 +716,7 @@ fn error_at(
 }
 
 /// The covariances of a solution epoch that the NEES needs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 struct Covariances {
     /// Position error, NED [m²].
     pos_ned_m2: Option<Matrix3<f64>>,

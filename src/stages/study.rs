@@ -469,7 +469,7 @@ fn aligned<'a>(
         .map(|o| {
             realisations
                 .iter()
-                .map(|r| nees(r).get(o).map_or(0, Vec::len))
+                .map(|r| nees(r)[o].len())
                 .min()
                 .unwrap_or(0)
         })
@@ -478,7 +478,7 @@ fn aligned<'a>(
         .iter()
         .map(|r| {
             (0..outages)
-                .flat_map(|o| nees(r).get(o).map_or(&[][..], |e| &e[..per_outage[o]]))
+                .flat_map(|o| &nees(r)[o][..per_outage[o]])
                 .copied()
                 .collect()
         })

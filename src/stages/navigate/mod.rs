@@ -144,10 +144,7 @@ impl DriveSummary {
     /// The folder of its files: `<drive>/navigation`, with several outage sets
     /// `<drive>/navigation/<set>`.
     pub fn dir(&self) -> String {
-        match &self.set {
-            Some(s) => format!("{}/navigation/{}", self.drive, s.id),
-            None => format!("{}/navigation", self.drive),
-        }
+        navigation_dir(&self.drive, self.set.as_ref().map(|s| s.id.as_str()))
     }
 
     /// A name for ids: `<drive>` or `<drive>-<set>`.
@@ -174,6 +171,15 @@ impl DriveSummary {
             ),
             None => format!("drive `{}`", self.drive),
         }
+    }
+}
+
+/// The folder of a drive's navigation files: `<drive>/navigation`, or
+/// `<drive>/navigation/<set>` for outage set `set` of a drive with several.
+fn navigation_dir(drive: &str, set: Option<&str>) -> String {
+    match set {
+        Some(id) => format!("{drive}/navigation/{id}"),
+        None => format!("{drive}/navigation"),
     }
 }
 
@@ -433,11 +439,10 @@ pub(super) fn run(ctx: &Ctx<'_>, drive: &str, filter: &str) -> Result<Outputs, S
             .last()
             .map_or(start_s, |e| e.time_s.max(start_s));
         let track = reference_track(&d.reference, start_s, end_s, &set.windows);
-        let dir = if several {
-            format!("{drive}/navigation/{}/{filter}", set.id)
-        } else {
-            format!("{drive}/navigation/{filter}")
-        };
+        let dir = format!(
+            "{}/{filter}",
+            navigation_dir(drive, several.then_some(set.id.as_str()))
+        );
         for (name, table) in [
             ("solution.csv", tables::solution_table(&v)),
             ("outages.csv", tables::outages_table(&v.report)),
@@ -530,12 +535,7 @@ fn tune(
         .flat_map(|&k| sets.par_iter().map(move |s| (k, *s)))
         .map(|(k, set)| {
             let mut m = model.clone();
-            m.model
-                .scale_sensor_noise(k)
-                .map_err(|e| NavigateError::Model {
-                    variant: m.name.clone(),
-                    message: e.to_string(),
-                })?;
+            scale_noise(&mut m, k)?;
             let v = run_set(d, set, nav, m)?;
             let c = v.report.consistency_outages.ok_or_else(|| NavigateError::Model {
                 variant: model.name.clone(),
@@ -573,19 +573,24 @@ fn tune(
             k
         }
     };
-    model
-        .model
-        .scale_sensor_noise(k)
-        .map_err(|e| NavigateError::Model {
-            variant: model.name.clone(),
-            message: e.to_string(),
-        })?;
+    scale_noise(model, k)?;
     Ok(Tuning {
         sets: ids,
         share: t.share,
         points,
         chosen,
     })
+}
+
+/// `model` with its sensor states' driving noise σ × `k`.
+fn scale_noise(model: &mut VariantModel, k: f64) -> Result<(), NavigateError> {
+    model
+        .model
+        .scale_sensor_noise(k)
+        .map_err(|e| NavigateError::Model {
+            variant: model.name.clone(),
+            message: e.to_string(),
+        })
 }
 
 /// Every drive and outage set with its variants, in plan order, from the drive and
