@@ -15,8 +15,8 @@
 //!
 //! Layers, each importing only those below it: the numerics (`stochastic`, `calibration`,
 //! `nav`, `sim`; pure: slices in, structs out) and the in-memory logs (`imu_log`,
-//! `position_log`); `config` (the typed pipeline); `io` (the only module that touches
-//! polars); `cache`; `engine` (generic over the stage kinds); `stages` (one file per kind:
+//! `position_log`), all in the `driftlab-core` crate (`crates/driftlab-core`); `config` (the
+//! typed pipeline); `io` (the only module that touches polars); `cache`; `engine` (generic over the stage kinds); `stages` (one file per kind:
 //! plan, body, typed result, writers); `report` (the document, reading typed stage results).
 //!
 //! The public API is what the binary, the integration tests and the benchmarks use: loading
@@ -26,24 +26,21 @@
 mod atomic_write;
 pub mod cache;
 mod calendar;
-pub mod calibration;
 pub mod cli;
 pub mod config;
 mod display;
 pub mod engine;
-mod float_bytes;
-pub mod imu_log;
 pub mod io;
-pub mod nav;
-pub mod position_log;
 mod report;
-pub mod sim;
 pub mod stages;
-mod static_str;
-pub mod stochastic;
 mod suggest;
+
+// The numerics live in the core crate; re-exported under their old paths, so
+// `driftlab::stochastic::…` (and `crate::stochastic::…` inside this package) keep working.
 #[cfg(test)]
-mod test_data;
+use driftlab_core::test_data;
+pub use driftlab_core::{calibration, imu_log, nav, position_log, sim, stochastic};
+use driftlab_core::{float_bytes, static_str};
 
 use config::Pipeline;
 use engine::{EngineError, Locations, RunOptions, RunOutcome};

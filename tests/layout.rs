@@ -1,6 +1,7 @@
-//! The architecture as a test: which folder of `src/` may import which (the table of the
-//! README's "Contributing"), no two files of different folders importing each other, and
-//! the engine knowing no stage and no report. Imports are read from the source text: every
+//! The architecture as a test: which folder of `src/` and of the core crate's
+//! `crates/driftlab-core/src/` may import which (the table of the README's "Contributing"), no
+//! two files of different folders importing each other, the engine knowing no stage and no
+//! report, and the core's dependency graph free of the front ends' libraries. Imports are read from the source text: every
 //! `crate::…` path outside comments and outside the `#[cfg(test)]` module at a file's end.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -115,7 +116,15 @@ fn top(src: &Path, file: &Path) -> String {
 
 #[test]
 fn folders_import_only_lower_layers_and_no_two_files_import_each_other() {
-    let src = repo().join("src");
+    for root in ["src", "crates/driftlab-core/src"] {
+        check_layers(&repo().join(root));
+    }
+}
+
+/// The layer rule within one crate whose source root is `src` (a `crate::` path into
+/// another crate's module resolves to no file there and is not checked).
+fn check_layers(src: &Path) {
+    let src = src.to_path_buf();
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     files.sort();
@@ -197,6 +206,53 @@ fn the_engine_knows_no_stage_and_the_report_no_engine() {
         grep("engine", &["crate::report", "crate::stages::"]),
         Vec::<String>::new()
     );
+}
+
+/// The numerics core builds without the front ends' libraries (what keeps the Python
+/// package's cold build short): `cargo tree -p driftlab-core -e normal` names none of them.
+#[test]
+fn the_core_depends_on_no_front_end_library() {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args([
+            "tree",
+            "--locked",
+            "--offline",
+            "-p",
+            "driftlab-core",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+        ])
+        .current_dir(repo())
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let tree = String::from_utf8_lossy(&out.stdout);
+    let crates: BTreeSet<&str> = tree.lines().filter_map(|l| l.split(' ').next()).collect();
+    assert!(
+        crates.contains("driftlab-core") && crates.contains("nalgebra"),
+        "{tree}"
+    );
+    for banned in [
+        "polars",
+        "typst",
+        "plotters",
+        "minijinja",
+        "clap",
+        "miette",
+        "driftlab",
+    ] {
+        let hits: Vec<&&str> = crates
+            .iter()
+            .filter(|c| c.starts_with(banned) && **c != "driftlab-core")
+            .collect();
+        assert!(hits.is_empty(), "driftlab-core depends on {hits:?}");
+    }
 }
 
 #[test]

@@ -26,7 +26,7 @@ pub(crate) fn intern(s: &str) -> &'static str {
 }
 
 /// `#[serde(deserialize_with = "crate::static_str::deserialize")]` on a `&'static str` field.
-pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<&'static str, D::Error> {
+pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<&'static str, D::Error> {
     let s = String::deserialize(d)?;
     Ok(intern(&s))
 }

@@ -1,5 +1,7 @@
-//! Test-only access to `../shared/data` (third-party data, never copied into the crate):
-//! paths, a skip notice when the folder is absent, and a tiny CSV / CSV.gz reader.
+//! Test support, not API: for the core's tests and, through the `test-data` feature, for the
+//! tests of the crates built on it. Access to `../shared/data` (third-party data, never copied
+//! into the crate): paths, a skip notice when the folder is absent, a tiny CSV / CSV.gz reader;
+//! synthetic series and wavelet variances of known models.
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -9,18 +11,18 @@ use crate::stochastic::process::Process;
 use crate::stochastic::wavelet::{WaveletVariance, WvKind};
 
 /// `../shared/data` relative to the package root.
-pub(crate) const DATA_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+pub const DATA_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
 
 /// Whether a missing data set fails the test instead of skipping it: CI (`.ci/run`) sets
 /// `DRIFTLAB_REQUIRE_DATA=1`, since CI always has `../shared/data`.
-pub(crate) fn data_required() -> bool {
+pub fn data_required() -> bool {
     std::env::var_os("DRIFTLAB_REQUIRE_DATA").is_some_and(|v| !v.is_empty() && v != "0")
 }
 
 /// The path of `relative` inside the data folder, or `None` (after printing why the test
 /// is skipped) when the folder or the file is absent; a panic instead under
 /// [`data_required`].
-pub(crate) fn data_file(test: &str, relative: &str) -> Option<PathBuf> {
+pub fn data_file(test: &str, relative: &str) -> Option<PathBuf> {
     let path = Path::new(DATA_DIR).join(relative);
     if path.exists() {
         return Some(path);
@@ -33,7 +35,7 @@ pub(crate) fn data_file(test: &str, relative: &str) -> Option<PathBuf> {
 
 /// Header and rows of a comma-separated file (gzip-compressed if its name ends in .gz),
 /// each field as text. No quoting: the data files have none.
-pub(crate) fn read_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+pub fn read_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let file =
         std::fs::File::open(path).unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
     let reader: Box<dyn Read> = if path.extension().is_some_and(|e| e == "gz") {
@@ -56,7 +58,7 @@ pub(crate) fn read_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 }
 
 /// The named numeric columns of a CSV / CSV.gz file, in the order asked.
-pub(crate) fn read_columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+pub fn read_columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
     let file =
         std::fs::File::open(path).unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
     let reader: Box<dyn Read> = if path.extension().is_some_and(|e| e == "gz") {
@@ -91,12 +93,12 @@ pub(crate) fn read_columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
 }
 
 /// The data folder itself, or `None` (after printing why the test is skipped).
-pub(crate) fn shared_data(test: &str) -> Option<PathBuf> {
+pub fn shared_data(test: &str) -> Option<PathBuf> {
     data_file(test, "")
 }
 
 /// 3GM+WN+RW at 100 Hz with correlation times 0.1 s, 1 s and 10 s (per-sample parameters).
-pub(crate) fn three_gm_truth() -> Vec<Process> {
+pub fn three_gm_truth() -> Vec<Process> {
     let dt = 0.01;
     vec![
         // β = 1/τ_c.
@@ -111,7 +113,7 @@ pub(crate) fn three_gm_truth() -> Vec<Process> {
 /// WN + RW at 100 Hz, 2^22 samples (11.7 h), stream 0 of `seed`: N = 1e-3 u·√s,
 /// K = 1e-4 u/√s, so the ADEV lines cross at τ = √3 N/K ≈ 17 s, with 9 octaves of −½ slope
 /// below and 7 of +½ above. Returns the series, N and K.
-pub(crate) fn wn_rw_series(seed: u64) -> (Vec<f64>, f64, f64) {
+pub fn wn_rw_series(seed: u64) -> (Vec<f64>, f64, f64) {
     let dt = 0.01;
     let (n_true, k_true) = (1e-3, 1e-4);
     let model = [
@@ -123,7 +125,7 @@ pub(crate) fn wn_rw_series(seed: u64) -> (Vec<f64>, f64, f64) {
 
 /// A classical WV equal to the implied WV of `processes` at levels 1..=`levels`, with the eta3
 /// intervals a series of `n` samples would have.
-pub(crate) fn synthetic_wv(processes: &[Process], n: usize, levels: u32) -> WaveletVariance {
+pub fn synthetic_wv(processes: &[Process], n: usize, levels: u32) -> WaveletVariance {
     let alpha = 0.05;
     let levels_v: Vec<u32> = (1..=levels).collect();
     let scales: Vec<f64> = levels_v.iter().map(|&j| f64::from(j).exp2()).collect();

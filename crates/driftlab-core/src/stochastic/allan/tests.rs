@@ -145,7 +145,7 @@ fn matches_allantools_oadev_on_adis_gyro_x() {
     let Some(imu1) = adis_imu1() else { return };
     let path = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/allantools_oadev_adis_imu1_gyro_x.csv"
+        "/../../tests/fixtures/allantools_oadev_adis_imu1_gyro_x.csv"
     ));
     let (header, cols) = read_csv(path);
     let col = |name: &str| numeric(&cols[header.iter().position(|h| h == name).unwrap()]);
