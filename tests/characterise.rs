@@ -177,7 +177,7 @@ fn mtig_is_contaminated_and_the_robust_wv_is_chosen() {
     let (stdout, err) = texts(&o);
     assert!(o.status.success(), "{stdout}{err}");
     assert!(
-        stdout.contains("contaminated (levels [1, 2, 3, 4, 5, 6]; using robust wv)"),
+        stdout.contains("contaminated (levels [1, 2, 3, 4, 5, 6] and a spike; using robust wv)"),
         "{stdout}"
     );
     let json: serde_json::Value = serde_json::from_str(
@@ -237,10 +237,28 @@ fn adis_gyros_are_clean_and_units_carry_through() {
         )
         .unwrap();
         for k in 0..3 {
-            assert_eq!(
-                json[k]["wavelet"]["contamination"]["contaminated"], false,
+            let c = &json[k]["wavelet"]["contamination"];
+            // The interval rule finds every gyro clean. The spike scan finds imu4 knocked at
+            // t = 4046.05–4046.11 s (0-based samples 404605–404611): its largest residual on
+            // five of its six axes (up to 153σ on accel y) falls there; its gyros x and y are
+            // therefore contaminated, gyro z (largest residual below the bound) is not.
+            assert!(
+                c["contaminated_levels"].as_array().unwrap().is_empty(),
                 "{unit} gyro {k}"
             );
+            let knocked = unit == "imu4" && k < 2;
+            assert_eq!(
+                c["contaminated"], knocked,
+                "{unit} gyro {k}: {}",
+                c["spikes"]
+            );
+            if unit == "imu4" {
+                let top = c["spikes"]["largest"][0]["sample"].as_u64().unwrap();
+                assert!(
+                    (404_600..=404_615).contains(&top) || k == 2,
+                    "{unit} gyro {k}: {top}"
+                );
+            }
         }
         // The ARW read at τ = 1 s: the ADIS16405 datasheet states 2.0 deg/√h; these units
         // read 2.3–2.7 deg/√h (1 deg/√h = (π/180)/60 rad/√s).

@@ -1,5 +1,6 @@
 //! The one integration-test binary: runs the real `driftlab` binary on pipelines.
 
+mod bad_input;
 mod calibrate;
 mod characterise;
 mod cli;

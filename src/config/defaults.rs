@@ -33,6 +33,7 @@ fn inherit(
         rotation: o.rotation.or_else(|| d.rotation.clone()),
         duplicates: o.duplicates.or(d.duplicates),
         nonfinite: o.nonfinite.or(d.nonfinite),
+        out_of_range: o.out_of_range.or(d.out_of_range),
         gaps: o.gaps.or(d.gaps),
     };
     Some(Spanned::new(span, merged))

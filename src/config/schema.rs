@@ -690,6 +690,8 @@ pub(crate) struct RawImuSource {
     pub rotation: Option<Spanned<RawRotation>>,
     pub duplicates: Option<RawDuplicates>,
     pub nonfinite: Option<RawNonFinite>,
+    /// Samples beyond the sensor's plausible `range`: `"error"` (default), `"drop"`, `"flag"`.
+    pub out_of_range: Option<RawOutOfRange>,
     pub gaps: Option<RawGaps>,
 }
 
@@ -709,6 +711,9 @@ pub(crate) struct RawSensorColumns {
     pub columns: Spanned<Vec<Spanned<String>>>,
     pub unit: Spanned<String>,
     pub axes: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Plausible range of a sample, e.g. `"±35 rad/s"` or `"±2000 deg/s"` (a rate or
+    /// acceleration even when the file holds increments).
+    pub range: Option<Spanned<String>>,
 }
 
 /// IMU → body FRD: `euler_deg = [roll, pitch, yaw]` or a 3×3 `matrix` (rows).
@@ -732,6 +737,14 @@ pub(crate) enum RawDuplicates {
 pub(crate) enum RawNonFinite {
     Drop,
     Error,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum RawOutOfRange {
+    Error,
+    Drop,
+    Flag,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

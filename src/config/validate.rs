@@ -21,15 +21,16 @@ use crate::config::pipeline::{
 };
 use crate::config::report::report_spec;
 use crate::config::schema::{
-    RawDuplicates, RawGaps, RawImuSource, RawNedColumns, RawNonFinite, RawPipeline,
+    RawDuplicates, RawGaps, RawImuSource, RawNedColumns, RawNonFinite, RawOutOfRange, RawPipeline,
     RawPositionSource, RawRotation, RawSensorColumns, RawTime, RawUnit,
 };
 use crate::config::simulate::static_spec;
-use crate::config::units::{Dimension, parse_unit};
+use crate::config::units::{Dimension, parse_quantity_as, parse_unit};
 use crate::config::wv_input::wv_input;
 use crate::imu_log::{Axis, Sensor};
 use crate::io::imu::{
-    DuplicatePolicy, GapPolicy, ImuFileSpec, IngestPolicy, NonFinitePolicy, SensorColumns, TimeSpec,
+    DEFAULT_ACCEL_RANGE_SI, DEFAULT_GYRO_RANGE_SI, DuplicatePolicy, GapPolicy, ImuFileSpec,
+    IngestPolicy, NonFinitePolicy, RangePolicy, SensorColumns, TimeSpec,
 };
 use crate::io::position::{NedColumns, PositionCsvSpec, PositionFileSpec, PositionFormat};
 use crate::suggest::suggest;
@@ -407,6 +408,11 @@ impl Validator {
                 RawNonFinite::Drop => NonFinitePolicy::Drop,
                 RawNonFinite::Error => NonFinitePolicy::Error,
             },
+            out_of_range: match s.out_of_range.unwrap_or(RawOutOfRange::Error) {
+                RawOutOfRange::Error => RangePolicy::Error,
+                RawOutOfRange::Drop => RangePolicy::Drop,
+                RawOutOfRange::Flag => RangePolicy::Flag,
+            },
             gaps: match s.gaps.unwrap_or(RawGaps::Error) {
                 RawGaps::Keep => GapPolicy::Keep,
                 RawGaps::Error => GapPolicy::Error,
@@ -562,6 +568,13 @@ impl Validator {
                 axes
             }
         };
+        let range_si = match &c.range {
+            None => match sensor {
+                Sensor::Gyro => DEFAULT_GYRO_RANGE_SI,
+                Sensor::Accel => DEFAULT_ACCEL_RANGE_SI,
+            },
+            Some(r) => self.sensor_range(sensor, rate_dim, r)?,
+        };
         let unit = unit?;
         let increments = unit.dimension == incr_dim;
         let text = if increments {
@@ -577,12 +590,53 @@ impl Validator {
                     .collect(),
                 scale: unit.factor,
                 increments,
+                range_si,
             },
             DeclaredUnit {
                 text,
                 si_per_unit: unit.factor,
             },
         ))
+    }
+
+    /// A sensor's plausible range `"±35 rad/s"` (or `"35 rad/s"`) → its magnitude in SI.
+    fn sensor_range(
+        &mut self,
+        sensor: Sensor,
+        dimension: Dimension,
+        r: &Spanned<String>,
+    ) -> Option<f64> {
+        let text = r.get_ref().trim();
+        let magnitude = text
+            .strip_prefix('±')
+            .or_else(|| text.strip_prefix("+-"))
+            .unwrap_or(text);
+        let example = match sensor {
+            Sensor::Gyro => "`range = \"±2000 deg/s\"`",
+            Sensor::Accel => "`range = \"±16 g\"`",
+        };
+        match parse_quantity_as(magnitude, dimension) {
+            Ok(v) if v > 0.0 && v.is_finite() => Some(v),
+            Ok(_) => {
+                self.err(
+                    r.span(),
+                    format!("the {} range must be positive", sensor.name()),
+                    Some(format!("e.g. {example}")),
+                );
+                None
+            }
+            Err(e) => {
+                self.err(
+                    r.span(),
+                    format!("`{text}` is not a {} range: {e}", sensor.name()),
+                    Some(format!(
+                        "give the full-scale magnitude with a unit, e.g. {example} (a rate \
+                         even when the file holds increments)"
+                    )),
+                );
+                None
+            }
+        }
     }
 
     fn rotation(&mut self, r: &Spanned<RawRotation>) -> Option<Matrix3<f64>> {

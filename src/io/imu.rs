@@ -17,6 +17,15 @@ const SECONDS_PER_WEEK: f64 = 604_800.0;
 /// Gaps are intervals longer than this many nominal sampling intervals.
 pub const GAP_FACTOR: f64 = 1.5;
 
+/// Default plausible range of a gyro sample, ±70 rad/s (±4011 deg/s): just above the widest
+/// full-scale range of real IMU gyros (±4000 deg/s); a larger value is a corrupted word (a bit
+/// flip in an exponent, a unit mix-up), not a measurement.
+pub const DEFAULT_GYRO_RANGE_SI: f64 = 70.0;
+
+/// Default plausible range of an accelerometer sample, ±4000 m/s² (±408 g): just above the
+/// widest full-scale range of real IMU accelerometers (±400 g high-g parts).
+pub const DEFAULT_ACCEL_RANGE_SI: f64 = 4000.0;
+
 /// Where the sample times come from.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum TimeSpec {
@@ -37,6 +46,9 @@ pub struct SensorColumns {
     pub scale: f64,
     /// The file holds increments (rad, m/s) per sample rather than rates.
     pub increments: bool,
+    /// Largest plausible magnitude of a sample as a rate [rad/s or m/s²] (increments are
+    /// divided by the nominal interval first); see [`RangePolicy`].
+    pub range_si: f64,
 }
 
 /// What to do with rows whose sensor values repeat the previous row exactly.
@@ -61,6 +73,20 @@ pub enum NonFinitePolicy {
     Error,
 }
 
+/// What to do with samples outside their sensor's plausible range
+/// ([`SensorColumns::range_si`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RangePolicy {
+    /// Stop with the line, column and value of the first one.
+    Error,
+    /// Remove the rows that hold them (counted).
+    Drop,
+    /// Keep them, counted and located in the checks (later stages then refuse any statistic
+    /// they make non-finite).
+    Flag,
+}
+
 /// What to do with intervals longer than [`GAP_FACTOR`] sampling intervals.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -76,6 +102,7 @@ pub enum GapPolicy {
 pub struct IngestPolicy {
     pub duplicates: DuplicatePolicy,
     pub nonfinite: NonFinitePolicy,
+    pub out_of_range: RangePolicy,
     pub gaps: GapPolicy,
     /// Fewest samples the requested analyses can work with.
     pub min_samples: usize,
@@ -109,6 +136,15 @@ pub struct IngestReport {
     /// First line (1-based) of a duplicate, if any.
     pub first_duplicate_line: Option<usize>,
     pub nonfinite_rows_dropped: usize,
+    /// Samples (cells) outside their sensor's plausible range.
+    #[serde(default)]
+    pub out_of_range_samples: usize,
+    /// Rows removed for holding one (`out_of_range = "drop"`).
+    #[serde(default)]
+    pub out_of_range_rows_dropped: usize,
+    /// The first sample outside its range, if any.
+    #[serde(default)]
+    pub first_out_of_range: Option<OutOfRange>,
     /// Intervals longer than `GAP_FACTOR` nominal intervals.
     pub gaps: usize,
     /// Longest interval between kept samples [s].
@@ -119,6 +155,19 @@ pub struct IngestReport {
     /// Nominal sampling interval [s].
     pub dt_s: f64,
     pub duration_s: f64,
+}
+
+/// Where a sample outside its plausible range was found.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutOfRange {
+    /// 1-based line of the file (row for Parquet).
+    pub line: usize,
+    pub column: String,
+    /// The value as a rate and the range it exceeds, in `unit`.
+    pub value_si: f64,
+    pub range_si: f64,
+    /// `rad/s` or `m/s^2`.
+    pub unit: String,
 }
 
 /// Read, check, scale and rotate one IMU file.
@@ -170,7 +219,8 @@ pub fn read_imu(spec: &ImuFileSpec) -> Result<(ImuLog, IngestReport), IoError> {
         ),
     };
 
-    let keep = select_rows(spec, &table, n_time, &wanted)?;
+    let limits = column_limits(spec, &sensors, times.as_deref())?;
+    let keep = select_rows(spec, &table, n_time, &wanted, &limits)?;
     let kept_rows: Vec<usize> = (0..rows_read).filter(|&r| keep.keep[r]).collect();
 
     // Timebase and nominal interval.
@@ -313,6 +363,9 @@ pub fn read_imu(spec: &ImuFileSpec) -> Result<(ImuLog, IngestReport), IoError> {
         },
         first_duplicate_line: keep.first_duplicate_line,
         nonfinite_rows_dropped: keep.nonfinite,
+        out_of_range_samples: keep.out_of_range,
+        out_of_range_rows_dropped: keep.out_of_range_dropped,
+        first_out_of_range: keep.first_out_of_range,
         gaps,
         max_interval_s: max_iv,
         min_interval_s: min_iv,
@@ -323,12 +376,68 @@ pub fn read_imu(spec: &ImuFileSpec) -> Result<(ImuLog, IngestReport), IoError> {
     Ok((log, report))
 }
 
-/// Which rows survive the duplicate and non-finite checks.
+/// Which rows survive the duplicate, non-finite and range checks.
 struct RowSelection {
     keep: Vec<bool>,
     duplicates: usize,
     first_duplicate_line: Option<usize>,
     nonfinite: usize,
+    out_of_range: usize,
+    out_of_range_dropped: usize,
+    first_out_of_range: Option<OutOfRange>,
+}
+
+/// The range check of one sensor column: |raw · `to_rate`| ≤ `range_si`.
+struct ColumnLimit {
+    sensor: Sensor,
+    /// SI rate per file unit: the scale, divided by the nominal interval for increments.
+    to_rate: f64,
+    range_si: f64,
+}
+
+/// The range check of every sensor column, in table order. Increments are compared as rates
+/// over the nominal interval: the declared rate, else the median interval of the time column.
+fn column_limits(
+    spec: &ImuFileSpec,
+    sensors: &[(Sensor, &SensorColumns)],
+    times: Option<&[f64]>,
+) -> Result<Vec<ColumnLimit>, IoError> {
+    let declared = match spec.time {
+        TimeSpec::Rate { rate_hz } => Some(rate_hz),
+        _ => spec.rate_hz,
+    };
+    let mut nominal_dt = None;
+    let mut limits = Vec::new();
+    for (sensor, cols) in sensors {
+        let to_rate = if cols.increments {
+            let dt = match (declared, nominal_dt) {
+                (Some(rate), _) => 1.0 / rate,
+                (None, Some(dt)) => dt,
+                (None, None) => {
+                    let t = times.unwrap_or_default();
+                    let diffs: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+                    let dt = median(&diffs).filter(|d| *d > 0.0).ok_or_else(|| {
+                        IoError::file(
+                            &spec.path,
+                            "needs at least two increasing time stamps to turn increments into rates",
+                        )
+                    })?;
+                    *nominal_dt.insert(dt)
+                }
+            };
+            cols.scale / dt
+        } else {
+            cols.scale
+        };
+        for _ in &cols.columns {
+            limits.push(ColumnLimit {
+                sensor: *sensor,
+                to_rate,
+                range_si: cols.range_si,
+            });
+        }
+    }
+    Ok(limits)
 }
 
 fn select_rows(
@@ -336,6 +445,7 @@ fn select_rows(
     table: &NumericTable,
     n_time: usize,
     names: &[&str],
+    limits: &[ColumnLimit],
 ) -> Result<RowSelection, IoError> {
     let path = spec.path.as_path();
     let rows = table.rows();
@@ -345,6 +455,9 @@ fn select_rows(
         duplicates: 0,
         first_duplicate_line: None,
         nonfinite: 0,
+        out_of_range: 0,
+        out_of_range_dropped: 0,
+        first_out_of_range: None,
     };
     for r in 0..rows {
         if let Some(c) = table.columns.iter().position(|c| !c[r].is_finite()) {
@@ -366,6 +479,51 @@ fn select_rows(
                     continue;
                 }
             }
+        }
+        let mut outside = false;
+        for (k, (c, limit)) in sensor_cols.iter().zip(limits).enumerate() {
+            let value_si = c[r] * limit.to_rate;
+            if value_si.abs() <= limit.range_si {
+                continue;
+            }
+            outside = true;
+            sel.out_of_range += 1;
+            let column = names[n_time + k];
+            if spec.policy.out_of_range == RangePolicy::Error {
+                let unit = limit.sensor.si_unit();
+                let shown = if limit.to_rate == 1.0 {
+                    format!("{value_si:e} {unit}")
+                } else {
+                    format!("{:e} ({value_si:e} {unit})", c[r])
+                };
+                return Err(IoError::data(
+                    path,
+                    table.line_of(r),
+                    Some(column),
+                    format!(
+                        "value {shown} is outside the plausible {} range \
+                         ±{} {unit}: a corrupted word or a wrong unit? (declare the sensor's \
+                         range with `range = \"±… {unit}\"` in `{} = {{ … }}` to widen it, or \
+                         set `out_of_range = \"drop\"` or `\"flag\"` to remove or keep and \
+                         count such rows)",
+                        limit.sensor.name(),
+                        limit.range_si,
+                        limit.sensor.name(),
+                    ),
+                ));
+            }
+            sel.first_out_of_range.get_or_insert_with(|| OutOfRange {
+                line: table.line_of(r),
+                column: column.to_owned(),
+                value_si,
+                range_si: limit.range_si,
+                unit: limit.sensor.si_unit().to_owned(),
+            });
+        }
+        if outside && spec.policy.out_of_range == RangePolicy::Drop {
+            sel.keep[r] = false;
+            sel.out_of_range_dropped += 1;
+            continue;
         }
         if r > 0 && sensor_cols.iter().all(|c| c[r] == c[r - 1]) {
             sel.duplicates += 1;
@@ -457,12 +615,14 @@ mod tests {
                 columns: vec![(Axis::X, "g".into())],
                 scale: 1f64.to_radians(),
                 increments: false,
+                range_si: DEFAULT_GYRO_RANGE_SI,
             }),
             accel: None,
             rotation: None,
             policy: IngestPolicy {
                 duplicates: DuplicatePolicy::Keep,
                 nonfinite: NonFinitePolicy::Error,
+                out_of_range: RangePolicy::Error,
                 gaps: GapPolicy::Error,
                 min_samples: 2,
             },
@@ -540,6 +700,62 @@ mod tests {
     }
 
     #[test]
+    fn samples_beyond_the_plausible_range_stop_or_are_dropped_or_flagged() {
+        // Line 4 holds a corrupted word (1e308 deg/s); 100 deg/s on line 3 is well inside the
+        // default ±70 rad/s (±4011 deg/s).
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(&dir, "g\n0.1\n100\n1e308\n0.1\n0.2\n");
+        let mut s = spec(p, TimeSpec::Rate { rate_hz: 100.0 });
+        let e = read_imu(&s).unwrap_err().to_string();
+        assert!(
+            e.contains("log.csv:4 (column `g`): value 1e308 (1.7453292519943295e306 rad/s) is outside the plausible gyro range ±70 rad/s"),
+            "{e}"
+        );
+        assert!(e.contains("`out_of_range = \"drop\"`"), "{e}");
+
+        s.policy.out_of_range = RangePolicy::Drop;
+        let (log, r) = read_imu(&s).unwrap();
+        let deg = 1f64.to_radians();
+        assert_eq!(
+            log.channels[0].values,
+            vec![0.1 * deg, 100.0 * deg, 0.1 * deg, 0.2 * deg]
+        );
+        assert_eq!(
+            (r.out_of_range_samples, r.out_of_range_rows_dropped),
+            (1, 1)
+        );
+
+        s.policy.out_of_range = RangePolicy::Flag;
+        let (log, r) = read_imu(&s).unwrap();
+        assert_eq!(log.channels[0].values.len(), 5);
+        assert_eq!(
+            (r.out_of_range_samples, r.out_of_range_rows_dropped),
+            (1, 0)
+        );
+        let o = r.first_out_of_range.unwrap();
+        assert_eq!(
+            (o.line, o.column.as_str(), o.unit.as_str()),
+            (4, "g", "rad/s")
+        );
+        assert_eq!((o.value_si, o.range_si), (1e308 * deg, 70.0));
+    }
+
+    #[test]
+    fn the_range_of_increments_applies_to_their_rate() {
+        // 0.6 deg per 0.01 s is 60 deg/s: inside ±100 deg/s, outside ±50 deg/s (line 3).
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(&dir, "g\n0.1\n0.6\n0.1\n");
+        let mut s = spec(p, TimeSpec::Rate { rate_hz: 100.0 });
+        let g = s.gyro.as_mut().unwrap();
+        g.increments = true;
+        g.range_si = 100f64.to_radians();
+        assert!(read_imu(&s).is_ok());
+        s.gyro.as_mut().unwrap().range_si = 50f64.to_radians();
+        let e = read_imu(&s).unwrap_err().to_string();
+        assert!(e.contains("log.csv:3 (column `g`): value 6e-1"), "{e}");
+    }
+
+    #[test]
     fn repeated_rows_are_kept_dropped_or_refused() {
         let dir = tempfile::tempdir().unwrap();
         let p = file(&dir, "g\n1\n2\n2\n3\n3\n3\n");
@@ -589,6 +805,7 @@ mod tests {
             ],
             scale: 1.0,
             increments: false,
+            range_si: DEFAULT_GYRO_RANGE_SI,
         });
         s.rotation = Some(Matrix3::new(0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0));
         let (log, _) = read_imu(&s).unwrap();

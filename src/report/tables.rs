@@ -185,7 +185,7 @@ pub(crate) fn contamination(unit: &str, results: &[ChannelResult]) -> Option<Tab
     let mut t = Table::new(
         format!("{unit}-contamination"),
         format!(
-            "Unit {unit}: contamination test — classical vs robust wavelet variance per axis (levels where the robust interval lies below the classical one) and the WV the GMWM uses."
+            "Unit {unit}: contamination test — classical vs robust wavelet variance per axis (levels where the robust interval lies below the classical one), isolated spikes (samples whose residual against their neighbours exceeds the Bonferroni bound: their count and the largest, with its sample index from 0 and its time) and the WV the GMWM uses."
         ),
         vec![
             Column::text("channel"),
@@ -193,6 +193,7 @@ pub(crate) fn contamination(unit: &str, results: &[ChannelResult]) -> Option<Tab
             Column::text("contaminated levels"),
             Column::num("smallest robust/classical", "-"),
             Column::text("levels tested"),
+            Column::text("spikes (largest residual)"),
             Column::text("WV used"),
         ],
     );
@@ -220,6 +221,14 @@ pub(crate) fn contamination(unit: &str, results: &[ChannelResult]) -> Option<Tab
             }),
             Cell::num(min_ratio),
             Cell::int(c.rows.iter().filter(|row| row.tested).count()),
+            Cell::text(match &c.spikes {
+                Some(scan) => match scan.largest.first() {
+                    Some(top) if scan.found() => format!("{}: {top}", scan.exceedances),
+                    Some(top) => format!("none ({:+.1}σ < {:.2}σ)", top.z, scan.threshold),
+                    None => "—".to_owned(),
+                },
+                None => "—".to_owned(),
+            }),
             Cell::text(match w.used {
                 WvUsed::Classical => "classical",
                 WvUsed::Robust => "robust",

@@ -21,8 +21,8 @@ use crate::sim::static_log::simulate_static;
 pub(super) const NAME: &str = "ingest";
 
 /// Version of this stage's algorithm; bump when its outputs would change (2: the log is
-/// cached as the stage's data).
-pub(super) const VERSION: u32 = 2;
+/// cached as the stage's data; 3: the plausible-range check and its counts).
+pub(super) const VERSION: u32 = 3;
 
 /// What a cluster job of this kind asks for by default (a long log held in memory).
 pub(super) const RESOURCES: Resources = Resources {
@@ -155,6 +155,19 @@ pub(super) fn run(ctx: &Ctx<'_>, unit: &str, role: &Role) -> Result<Outputs, Sta
             channel_stats(&log, None, None),
         ),
     };
+    for (c, stats) in log.channels.iter().zip(&channels) {
+        super::finite::check(
+            &stats.channel,
+            c.id.sensor,
+            &c.values,
+            log.dt_s,
+            [
+                ("mean".to_owned(), &stats.mean_si),
+                ("standard deviation".to_owned(), &stats.std_si),
+            ],
+        )
+        .map_err(|e| StageError::analysis(format_args!("unit `{unit}`, {} log", role.name()), e))?;
+    }
     let mut out = Outputs::new(&ImuSourceSummary {
         role: role.name().to_owned(),
         origin,

@@ -13,6 +13,7 @@
 //! A kind module provides `NAME`, `VERSION`, `plan(&mut Planner, Scope)` (adds its instances
 //! for one unit or for the whole pipeline) and `run(&Ctx, fields of its id…)`.
 
+mod finite;
 mod summary;
 
 use std::fmt;

@@ -180,6 +180,24 @@ fn render(s: &RunSummary, p: &Pipeline, across_units: &str) -> String {
                     c.gaps,
                     c.max_interval_s
                 );
+                if let Some(o) = &c.first_out_of_range {
+                    let _ = writeln!(
+                        t,
+                        "    out of range: {} samples beyond their sensor's plausible range, {}; the first on line {} (column `{}`): {:e} {} against ±{} {}",
+                        c.out_of_range_samples,
+                        if c.out_of_range_rows_dropped > 0 {
+                            format!("{} rows dropped", c.out_of_range_rows_dropped)
+                        } else {
+                            "kept (flagged)".to_owned()
+                        },
+                        o.line,
+                        o.column,
+                        o.value_si,
+                        o.unit,
+                        o.range_si,
+                        o.unit,
+                    );
+                }
             }
             for ch in &src.channels {
                 let _ = writeln!(

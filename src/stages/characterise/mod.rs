@@ -21,7 +21,9 @@ use crate::stochastic::allan::{
     AllanOptions, AllanVariance, AvlrFit, AvlrOptions, CiMethod, NoiseId, NoiseReading, NoiseTerm,
     Normalisation, ReadingOptions, allan_variance, fit_avlr, read_noise_terms,
 };
-use crate::stochastic::contamination::{ContaminationVerdict, compare};
+use crate::stochastic::contamination::{
+    ContaminationVerdict, DEFAULT_SPIKE_ALPHA, compare, spike_scan,
+};
 use crate::stochastic::wavelet::{
     LevelConvention, Tuning, WaveletVariance, classical_and_robust_wv, max_levels,
 };
@@ -31,8 +33,9 @@ pub(super) const NAME: &str = "characterise";
 
 /// Version of this stage's algorithm; bump when its outputs would change (2: the AVLR fit
 /// solves its NNLS steps with the shared Lawson–Hanson `stochastic::nnls`, which moves its
-/// coefficients by ≤ 3e-13 relative).
-pub(super) const VERSION: u32 = 2;
+/// coefficients by ≤ 3e-13 relative; 3: the spike scan of the contamination test and the
+/// refusal of non-finite statistics).
+pub(super) const VERSION: u32 = 3;
 
 /// What a cluster job of this kind asks for by default: one core (1.8 s for a 1e6-sample
 /// six-axis log on two cores here). Through a cluster the parallelism is across units: with
@@ -221,7 +224,8 @@ fn characterise_channel(
                 spec.contamination.efficiency,
                 tuning,
             );
-            let contamination = compare(&classical, &robust, spec.contamination.tolerance);
+            let contamination = compare(&classical, &robust, spec.contamination.tolerance)
+                .with_spikes(spike_scan(x, dt, DEFAULT_SPIKE_ALPHA));
             let used = match spec.contamination.wv {
                 WvChoice::Classical => WvUsed::Classical,
                 WvChoice::Robust => WvUsed::Robust,
@@ -237,14 +241,53 @@ fn characterise_channel(
         }
         None => None,
     };
-    Ok(ChannelResult {
+    let result = ChannelResult {
         channel: id,
         samples: x.len(),
         dt_s: dt,
         acf,
         allan,
         wavelet,
-    })
+    };
+    super::finite::check(&id.to_string(), id.sensor, x, dt, statistics(&result))
+        .map_err(|message| ChannelError {
+            channel: id.to_string(),
+            message,
+        })?;
+    Ok(result)
+}
+
+/// Every statistic of a channel's result that reaches a table, named.
+fn statistics(r: &ChannelResult) -> impl Iterator<Item = (String, &f64)> {
+    let allan = r.allan.iter().flat_map(|a| {
+        a.av.points
+            .iter()
+            .map(|p| (format!("Allan variance at τ = {} s", p.tau_s), &p.avar))
+    });
+    let wavelet = r.wavelet.iter().flat_map(|w| {
+        [("classical", &w.classical), ("robust", &w.robust)]
+            .into_iter()
+            .flat_map(|(kind, wv)| {
+                wv.levels
+                    .iter()
+                    .zip(&wv.variance)
+                    .map(move |(j, v)| (format!("{kind} wavelet variance at level {j}"), v))
+            })
+    });
+    let acf = r.acf.iter().flat_map(|a| {
+        let fit = a.fit.estimate().into_iter().flat_map(|e| {
+            [
+                ("Gauss–Markov β of the ACF fit".to_owned(), &e.beta),
+                ("Gauss–Markov σ² of the ACF fit".to_owned(), &e.sigma2_gm),
+            ]
+        });
+        a.lag_s
+            .iter()
+            .zip(&a.rho)
+            .map(|(l, rho)| (format!("autocorrelation at lag {l} s"), rho))
+            .chain(fit)
+    });
+    allan.chain(wavelet).chain(acf)
 }
 
 /// Lags kept for plotting out of `len`: every lag up to 100, then log-spaced, always the last.

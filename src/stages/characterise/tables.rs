@@ -210,10 +210,20 @@ pub(super) fn text(results: &[ChannelResult]) -> String {
             Some(GmFit::NoCorrelation { .. }) => "no correlation found".into(),
             None => "—".into(),
         };
+        let spikes = r
+            .wavelet
+            .as_ref()
+            .and_then(|w| w.contamination.spikes.as_ref())
+            .filter(|s| s.found());
         let cont = match &r.wavelet {
             Some(w) if w.contamination.contaminated => format!(
-                "contaminated (levels {:?}; using {:?} WV)",
-                w.contamination.contaminated_levels, w.used
+                "contaminated ({}using {:?} WV)",
+                match (&w.contamination.contaminated_levels[..], spikes) {
+                    ([], Some(_)) => "a spike; ".to_owned(),
+                    (levels, Some(_)) => format!("levels {levels:?} and a spike; "),
+                    (levels, None) => format!("levels {levels:?}; "),
+                },
+                w.used
             ),
             Some(w) => format!("clean (using {:?} WV)", w.used),
             None => "—".into(),
@@ -224,6 +234,18 @@ pub(super) fn text(results: &[ChannelResult]) -> String {
             r.channel.to_string(),
             cont.to_lowercase()
         );
+        if let Some(scan) = spikes {
+            let listed: Vec<String> = scan.beyond().map(ToString::to_string).collect();
+            let _ = writeln!(
+                t,
+                "    {:<8} spikes: {} samples beyond the {:.2}σ bound of the neighbour residuals (α = {}); largest: {}",
+                "",
+                scan.exceedances,
+                scan.threshold,
+                scan.alpha,
+                listed.join(", ")
+            );
+        }
     }
     t
 }

@@ -34,6 +34,20 @@
 //! disjoint intervals; the ADIS16405 gyro X stays within 0.99–1.01 over levels 1–11). Top
 //! levels with few coefficients have wide intervals and cannot trigger the rule by chance.
 //!
+//! **Isolated spikes.** The interval rule averages over the whole series: one corrupted sample
+//! of k·σ in N samples of white noise raises the level-1 classical WV by only about k²/N (a
+//! 50σ spike in an hour at 100 Hz: 0.7 %), far inside the tolerance. The [`spike_scan`]
+//! therefore looks at the samples themselves: the residual of each sample against the mean of
+//! its two neighbours, d_t = x_t − (x_{t−1} + x_{t+1})/2 (the difference of the two level-1
+//! Haar coefficients that contain x_t), over a robust scale of all d_t (1.4826 × their median
+//! absolute value). On a Gaussian series d_t/σ̂ is standard normal, so a sample beyond the
+//! Bonferroni bound Φ⁻¹(1 − α_s/(2(N − 2))) with α_s = [`DEFAULT_SPIKE_ALPHA`] occurs by chance
+//! in at most 0.1 % of clean series, whatever their correlation. A spike of k·σ on white noise
+//! has d/σ̂ ≈ k/√1.5, so it is found with certainty above about 1.22 × the bound (7.3σ for an
+//! hour at 100 Hz) — the detection curve is in the README. A series with such a sample is
+//! contaminated whatever the intervals say, and its largest residuals are reported with their
+//! index and time.
+//!
 //! The rule tests non-Gaussianity of the coefficients in the direction outliers produce, not
 //! outliers as such: the ADIS16405 imu1 accelerometers are flagged too (robust/classical
 //! 0.93–0.97 at levels 1–3, where the 3.33 mg quantisation makes the coefficients discrete,
@@ -41,6 +55,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::stochastic::distributions::normal_quantile;
 #[cfg(doc)]
 use crate::stochastic::wavelet::LevelConvention;
 use crate::stochastic::wavelet::{Tuning, WaveletVariance, WvKind, classical_and_robust_wv};
@@ -74,6 +89,109 @@ pub struct ContaminationRow {
 /// Default relative difference below which disjoint intervals do not count (5 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.05;
 
+/// Probability that the spike scan flags a clean Gaussian series (family-wise over its
+/// samples): 0.1 %.
+pub const DEFAULT_SPIKE_ALPHA: f64 = 1e-3;
+
+/// How many of the largest robust residuals a [`SpikeScan`] lists.
+pub const SPIKES_LISTED: usize = 5;
+
+/// One sample singled out by its neighbours.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spike {
+    /// 0-based index of the sample in the series.
+    pub sample: usize,
+    /// Time of the sample after the first one, `sample · dt` [s].
+    pub time_s: f64,
+    /// Its robust residual d_t/σ̂ [-] (signed: a positive spike is positive).
+    pub z: f64,
+}
+
+impl std::fmt::Display for Spike {
+    /// `sample 777 (t = 7.770 s, +40.8σ)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "sample {} (t = {:.3} s, {:+.1}σ)",
+            self.sample, self.time_s, self.z
+        )
+    }
+}
+
+/// The [`spike_scan`] of one series.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpikeScan {
+    /// Family-wise false-alarm probability on a clean Gaussian series [-].
+    pub alpha: f64,
+    /// The Bonferroni bound on |d_t|/σ̂ [-].
+    pub threshold: f64,
+    /// Robust scale σ̂ of the neighbour residuals d_t [unit of the series].
+    pub scale: f64,
+    /// Samples beyond the threshold.
+    pub exceedances: usize,
+    /// The largest residuals (at most [`SPIKES_LISTED`]), largest |z| first, beyond the
+    /// threshold or not.
+    pub largest: Vec<Spike>,
+}
+
+impl SpikeScan {
+    /// Whether any sample lies beyond the threshold.
+    pub fn found(&self) -> bool {
+        self.exceedances > 0
+    }
+
+    /// The listed spikes beyond the threshold.
+    pub fn beyond(&self) -> impl Iterator<Item = &Spike> {
+        self.largest.iter().filter(|s| s.z.abs() > self.threshold)
+    }
+}
+
+/// Residual of every interior sample against the mean of its two neighbours over their robust
+/// scale (see the module documentation): one pass for the residuals, one selection for their
+/// median absolute value, one pass for the count and the largest. `None` for fewer than 3
+/// samples. A series whose residuals are mostly exactly 0 (coarse quantisation of a quiet
+/// sensor) falls back to their standard deviation as the scale.
+pub fn spike_scan(x: &[f64], dt: f64, alpha: f64) -> Option<SpikeScan> {
+    let n = x.len();
+    if n < 3 {
+        return None;
+    }
+    let d: Vec<f64> = x.windows(3).map(|w| w[1] - 0.5 * (w[0] + w[2])).collect();
+    let mut abs: Vec<f64> = d.iter().map(|v| v.abs()).collect();
+    let mid = abs.len() / 2;
+    let (_, &mut median, _) = abs.select_nth_unstable_by(mid, f64::total_cmp);
+    let scale = if median > 0.0 {
+        1.482_602_218_505_602 * median
+    } else {
+        let m = d.len() as f64;
+        let mean = d.iter().sum::<f64>() / m;
+        (d.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / m).sqrt()
+    };
+    let threshold = -normal_quantile(alpha / (2.0 * d.len() as f64));
+    let z = |k: usize| if scale > 0.0 { d[k] / scale } else { 0.0 };
+    let exceedances = (0..d.len()).filter(|&k| z(k).abs() > threshold).count();
+    let mut order: Vec<usize> = (0..d.len()).collect();
+    let listed = SPIKES_LISTED.min(order.len());
+    order.select_nth_unstable_by(listed - 1, |&a, &b| z(b).abs().total_cmp(&z(a).abs()));
+    order.truncate(listed);
+    order.sort_by(|&a, &b| z(b).abs().total_cmp(&z(a).abs()).then(a.cmp(&b)));
+    let largest = order
+        .into_iter()
+        .map(|k| Spike {
+            sample: k + 1,
+            time_s: (k + 1) as f64 * dt,
+            z: z(k),
+        })
+        .collect();
+    Some(SpikeScan {
+        alpha,
+        threshold,
+        scale,
+        exceedances,
+        largest,
+    })
+}
+
 /// Outcome of the contamination test of one series.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContaminationVerdict {
@@ -95,6 +213,19 @@ pub struct ContaminationVerdict {
     pub tolerance: f64,
     /// One row per level, level 1 first.
     pub rows: Vec<ContaminationRow>,
+    /// The scan for isolated spikes, when the series itself was at hand.
+    #[serde(default)]
+    pub spikes: Option<SpikeScan>,
+}
+
+impl ContaminationVerdict {
+    /// The verdict with the spike scan of the same series added: a series with a spike beyond
+    /// the scan's threshold is contaminated whatever the intervals say.
+    pub fn with_spikes(mut self, scan: Option<SpikeScan>) -> Self {
+        self.contaminated |= scan.as_ref().is_some_and(SpikeScan::found);
+        self.spikes = scan;
+        self
+    }
 }
 
 /// Compares a classical and a robust wavelet variance of the same series (as returned by
@@ -165,11 +296,13 @@ pub fn compare(
         alpha: classical.alpha,
         tolerance,
         rows,
+        spikes: None,
     }
 }
 
-/// Computes the classical and robust wavelet variance of `x` at levels 1..=`levels` and
-/// compares them ([`compare`]) with the default tolerance.
+/// Computes the classical and robust wavelet variance of `x` at levels 1..=`levels`, compares
+/// them ([`compare`]) with the default tolerance and adds the [`spike_scan`] at
+/// [`DEFAULT_SPIKE_ALPHA`] (times in samples: `dt` = 1).
 ///
 /// # Panics
 /// As [`classical_and_robust_wv`].
@@ -181,7 +314,11 @@ pub fn contamination_test(
     tuning: Tuning,
 ) -> ContaminationVerdict {
     let (classical, robust) = classical_and_robust_wv(x, levels, alpha, eff, tuning);
-    compare(&classical, &robust, DEFAULT_TOLERANCE)
+    compare(&classical, &robust, DEFAULT_TOLERANCE).with_spikes(spike_scan(
+        x,
+        1.0,
+        DEFAULT_SPIKE_ALPHA,
+    ))
 }
 
 #[cfg(test)]
@@ -245,6 +382,97 @@ mod tests {
             assert!(v.rows[0].robust_below && !v.rows[0].overlap);
             assert!(v.rows[0].ratio < 0.2, "{tuning:?}: {}", v.rows[0].ratio);
         }
+    }
+
+    /// An hour at 100 Hz of unit white noise with one sample moved by `k` σ at 0-based index
+    /// 123,456 (seed `seed`).
+    fn spiked_hour(k: f64, seed: u64) -> Vec<f64> {
+        let mut x = simulate_model(&[Process::WhiteNoise { sigma2: 1.0 }], 360_000, seed, 0);
+        x[123_456] += k;
+        x
+    }
+
+    #[test]
+    fn a_single_50_sigma_spike_is_contamination_and_is_located() {
+        let x = spiked_hour(50.0, 7);
+        // The interval rule alone misses it: the level-1 classical WV rises by ≈ k²/N = 0.7 %.
+        let (classical, robust) =
+            classical_and_robust_wv(&x, 16, DEFAULT_ALPHA, 0.6, Tuning::Correct);
+        let intervals_only = compare(&classical, &robust, DEFAULT_TOLERANCE);
+        assert!(!intervals_only.contaminated, "{:?}", intervals_only.rows[0]);
+        let v = intervals_only.with_spikes(spike_scan(&x, 0.01, DEFAULT_SPIKE_ALPHA));
+        assert!(v.contaminated);
+        let scan = v.spikes.as_ref().unwrap();
+        // Bonferroni bound over N − 2 residuals at α = 1e-3: Φ⁻¹(1 − 1e-3/(2 · 359,998)) = 5.94.
+        assert!((scan.threshold - 5.94).abs() < 0.01, "{}", scan.threshold);
+        // σ_d = √1.5 σ for white noise; the spike's residual is 50/√1.5 = 40.8 ± 1 (its own noise).
+        assert!((scan.scale - 1.5f64.sqrt()).abs() < 0.01, "{}", scan.scale);
+        let top = scan.largest[0];
+        assert_eq!(top.sample, 123_456);
+        assert!((top.time_s - 1234.56).abs() < 1e-9);
+        assert!((top.z - 50.0 / 1.5f64.sqrt()).abs() < 4.0, "{}", top.z);
+        // Its neighbours see it at half the size, with the opposite sign; nothing else is beyond.
+        assert_eq!(scan.exceedances, 3, "{:?}", scan.largest);
+        let mut beyond: Vec<usize> = scan.beyond().map(|s| s.sample).collect();
+        beyond.sort_unstable();
+        assert_eq!(beyond, [123_455, 123_456, 123_457]);
+    }
+
+    #[test]
+    fn clean_series_pass_the_spike_scan() {
+        // White, Gauss–Markov + random walk and uniform noise: no sample beyond the bound in
+        // 20 seeds each (the nominal false-alarm rate is 0.1 % per series).
+        let models: [&[Process]; 2] = [
+            &[Process::WhiteNoise { sigma2: 1.0 }],
+            &[
+                Process::WhiteNoise { sigma2: 1.0 },
+                Process::Ar1 {
+                    phi: 0.99,
+                    sigma2: 1e-3,
+                },
+                Process::RandomWalk { gamma2: 1e-7 },
+            ],
+        ];
+        for model in models {
+            for seed in 1..=20 {
+                let x = simulate_model(model, 100_000, seed, 0);
+                let scan = spike_scan(&x, 0.01, DEFAULT_SPIKE_ALPHA).unwrap();
+                assert!(!scan.found(), "seed {seed}: {:?}", scan.largest);
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let u: Vec<f64> = (0..100_000).map(|_| rng.random::<f64>()).collect();
+        assert!(!spike_scan(&u, 0.01, DEFAULT_SPIKE_ALPHA).unwrap().found());
+        assert!(spike_scan(&[1.0, 2.0], 0.01, DEFAULT_SPIKE_ALPHA).is_none());
+    }
+
+    /// The detection curve of a single k·σ spike in an hour of white noise at 100 Hz, over 100
+    /// seeds per k (`cargo test --release -p driftlab-core spike_detection_curve -- --nocapture`
+    /// prints it; README "Contamination"). The residual is ≈ N(k/√1.5, 1) against the bound 5.94,
+    /// so the flag share is ≈ Φ(k/√1.5 − 5.94): 50 % at k ≈ 7.3; asserted with 4-σ binomial slack.
+    #[test]
+    fn spike_detection_curve() {
+        let seeds = 100;
+        let mut curve = Vec::new();
+        for k in [5.0, 6.0, 7.0, 7.5, 8.0, 9.0, 10.0] {
+            let flagged = (0..seeds)
+                .filter(|&s| {
+                    spike_scan(&spiked_hour(k, 1000 + s), 0.01, DEFAULT_SPIKE_ALPHA)
+                        .unwrap()
+                        .found()
+                })
+                .count();
+            let share = flagged as f64 / seeds as f64;
+            let expected = crate::stochastic::distributions::normal_cdf(k / 1.5f64.sqrt() - 5.94);
+            let slack = 4.0 * (expected * (1.0 - expected) / seeds as f64).sqrt() + 0.03;
+            eprintln!("spike of {k} σ: flagged in {flagged}/{seeds} (expected {expected:.3})");
+            assert!(
+                (share - expected).abs() <= slack,
+                "k = {k}: {share} vs {expected}"
+            );
+            curve.push(share);
+        }
+        assert!(curve.windows(2).all(|w| w[0] <= w[1] + 0.05), "{curve:?}");
     }
 
     #[test]
