@@ -93,6 +93,9 @@ pub enum SelectionError {
     /// A bootstrap with fewer than two replicates.
     #[error("a bootstrap needs at least 2 replicates, got {0}")]
     TooFewReplicates(usize),
+    /// The caller's cancellation check said stop ([`rank_models_until`]).
+    #[error("the ranking was cancelled")]
+    Cancelled,
 }
 
 /// Where the covariance V of the wavelet variance comes from.
@@ -273,6 +276,27 @@ pub fn rank_models(
     rank_replicates(set, std::slice::from_ref(wv), options)
 }
 
+/// [`rank_models`] that calls `cancelled` before every model fit and before the scoring, and
+/// stops with [`SelectionError::Cancelled`] once it returns true (for front ends that must
+/// stay interruptible: the Python package's `select` and Ctrl-C).
+///
+/// # Errors
+/// As [`rank_models`], and [`SelectionError::Cancelled`].
+pub fn rank_models_until(
+    set: &ModelSet,
+    wv: &WaveletVariance,
+    options: &SelectionOptions,
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> Result<Ranking, SelectionError> {
+    let wvs = std::slice::from_ref(wv);
+    check_bootstrap_replicates(options)?;
+    let fitted = fit_set(set, wvs, options, cancelled)?;
+    if cancelled() {
+        return Err(SelectionError::Cancelled);
+    }
+    score(set, wvs, &fitted, options)
+}
+
 /// Ranks `set` on several wavelet variances of the same sensor type fitted jointly
 /// (stacked objective, see the gmwm module).
 ///
@@ -283,6 +307,13 @@ pub fn rank_replicates(
     wvs: &[WaveletVariance],
     options: &SelectionOptions,
 ) -> Result<Ranking, SelectionError> {
+    check_bootstrap_replicates(options)?;
+    let fitted = fit_set(set, wvs, options, &|| false)?;
+    score(set, wvs, &fitted, options)
+}
+
+/// [`SelectionError::TooFewReplicates`] for a bootstrap with fewer than 2 replicates.
+fn check_bootstrap_replicates(options: &SelectionOptions) -> Result<(), SelectionError> {
     let bootstrap_replicates = match options.optimism {
         OptimismMethod::Asymptotic {
             covariance: CovarianceSource::Bootstrap { replicates, .. },
@@ -293,8 +324,7 @@ pub fn rank_replicates(
     if let Some(replicates) = bootstrap_replicates.filter(|&b| b < 2) {
         return Err(SelectionError::TooFewReplicates(replicates));
     }
-    let fitted = fit_set(set, wvs, options)?;
-    score(set, wvs, &fitted, options)
+    Ok(())
 }
 
 /// Every model of a set fitted to the same data: the part of a ranking that does not depend
@@ -314,6 +344,7 @@ fn fit_set(
     set: &ModelSet,
     wvs: &[WaveletVariance],
     options: &SelectionOptions,
+    cancelled: &(dyn Fn() -> bool + Sync),
 ) -> Result<FittedSet, SelectionError> {
     let data = WvData::replicates(wvs)?;
     if set.is_empty() {
@@ -352,15 +383,18 @@ fn fit_set(
         let wave: Vec<usize> = (0..models.len())
             .filter(|&i| models[i].component_count() == components)
             .collect();
-        let results: Vec<Result<GmwmFit, GmwmError>> = wave
+        let results: Vec<Result<GmwmFit, SelectionError>> = wave
             .par_iter()
             .map(|&i| {
+                if cancelled() {
+                    return Err(SelectionError::Cancelled);
+                }
                 let warm = if options.warm_starts {
                     warm_starts(&models[i], &models, &fits, &data)
                 } else {
                     Vec::new()
                 };
-                fit_data(&models[i], &data, &options.fit, &warm)
+                Ok(fit_data(&models[i], &data, &options.fit, &warm)?)
             })
             .collect();
         for (&i, result) in wave.iter().zip(results) {
@@ -1006,6 +1040,38 @@ mod tests {
     }
 
     #[test]
+    fn a_cancelled_ranking_stops_before_its_next_fit() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        // One model per wave (1, 2, 3 processes), so the checks come in a fixed order.
+        let set = ModelSet::from_strings(&["WN", "GM+WN", "2GM+WN"]).unwrap();
+        let wv = simulated_wv(&[Process::WhiteNoise { sigma2: 1.0 }], 1 << 12, 5);
+        let options = intervals();
+        assert_eq!(
+            rank_models_until(&set, &wv, &options, &|| false).unwrap(),
+            rank_models(&set, &wv, &options).unwrap()
+        );
+        assert_eq!(
+            rank_models_until(&set, &wv, &options, &|| true),
+            Err(SelectionError::Cancelled)
+        );
+        // Asked before each of the three fits and before the scoring: stop at the second.
+        let calls = AtomicUsize::new(0);
+        let second = || calls.fetch_add(1, Ordering::Relaxed) >= 1;
+        assert_eq!(
+            rank_models_until(&set, &wv, &options, &second),
+            Err(SelectionError::Cancelled)
+        );
+        assert_eq!(calls.load(Ordering::Relaxed), 2);
+        let calls = AtomicUsize::new(0);
+        let scoring = || calls.fetch_add(1, Ordering::Relaxed) >= 3;
+        assert_eq!(
+            rank_models_until(&set, &wv, &options, &scoring),
+            Err(SelectionError::Cancelled)
+        );
+        assert_eq!(calls.load(Ordering::Relaxed), 4);
+    }
+
+    #[test]
     fn reference_model_falls_back_when_the_common_denominator_is_too_big() {
         // 6 levels: 3GM (6 parameters) and WN+QN+RW+DR (4) are identifiable, their common
         // denominator 3GM+WN+QN+RW+DR (10) is not.
@@ -1250,7 +1316,7 @@ mod tests {
                 let wvs = std::slice::from_ref(&wv);
                 let start = std::time::Instant::now();
                 let base = SelectionOptions::default();
-                let fitted = fit_set(&truth.set, wvs, &base).unwrap();
+                let fitted = fit_set(&truth.set, wvs, &base, &|| false).unwrap();
                 fit_s += start.elapsed().as_secs_f64();
                 let mut line = format!("{} seed {seed}:", truth.name);
                 for (k, (name, covariance)) in variants.iter().enumerate() {

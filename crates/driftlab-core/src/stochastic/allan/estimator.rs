@@ -426,8 +426,25 @@ fn lane_sum(x: &[f64]) -> f64 {
 }
 
 /// Σ_{k < terms} (S_{k+2n} − 2S_{k+n} + S_k)², with independent accumulators so the loop
-/// vectorises.
-fn sum_of_squared_differences(sums: &[f64], n: usize, terms: usize) -> f64 {
+/// vectorises; with AVX2 where the CPU has it (the same operations in the same order, so the
+/// same result bit for bit, about twice as fast).
+pub(super) fn sum_of_squared_differences(sums: &[f64], n: usize, terms: usize) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked on the line above).
+        return unsafe { squared_differences_avx2(sums, n, terms) };
+    }
+    squared_differences(sums, n, terms)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn squared_differences_avx2(sums: &[f64], n: usize, terms: usize) -> f64 {
+    squared_differences(sums, n, terms)
+}
+
+#[inline(always)]
+fn squared_differences(sums: &[f64], n: usize, terms: usize) -> f64 {
     const LANES: usize = 8;
     let s0 = &sums[..terms];
     let s1 = &sums[n..n + terms];

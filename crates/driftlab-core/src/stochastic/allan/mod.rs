@@ -57,12 +57,15 @@
 //!
 //! # Layout
 //!
-//! `estimator`: [`allan_variance`], its options and the confidence intervals; `terms`: the
+//! `estimator`: [`allan_variance`], its options and the confidence intervals; `phase`: the
+//! Allan deviations of phase or frequency data on allantools' τ grids ([`allan_deviation`], behind
+//! `driftlab.allantools`); `terms`: the
 //! classical noise terms ([`NoiseTerm`]); `reading`: [`read_noise_terms`]; `avlr`:
 //! [`fit_avlr`] and the log-space least squares behind it.
 
 mod avlr;
 mod estimator;
+mod phase;
 mod reading;
 mod terms;
 #[cfg(test)]
@@ -74,6 +77,7 @@ pub use estimator::{
     AllanOptions, AllanPoint, AllanVariance, CiMethod, ClusterSizes, NoiseId, Normalisation,
     PowerLawNoise, allan_variance,
 };
+pub use phase::{DataKind, Overlap, PhaseDeviation, TauGrid, allan_deviation};
 pub use reading::{
     BiasInstabilityReading, NoiseReading, ReadingOptions, SlopeReading, read_noise_terms,
 };

@@ -1,0 +1,32 @@
+"""Ctrl-C during a long select returns control promptly with KeyboardInterrupt."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+import driftlab
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="POSIX signals")
+def test_keyboard_interrupt_stops_a_long_select():
+    x = driftlab.simulate("WN(N=1e-3)+GM(beta=0.1, sigma=1e-3)+RW(K=1e-6)", 1 << 20, 100.0, seed=1)
+    wv = driftlab.wavelet_variance(x, 100.0)
+    # The 44 models with a bootstrap covariance: several seconds of work on this machine.
+    started = time.perf_counter()
+    timer = threading.Timer(0.5, os.kill, args=(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            driftlab.select([wv, wv, wv], "paper-44", covariance="bootstrap")
+    finally:
+        timer.cancel()
+    elapsed = time.perf_counter() - started
+    # Control is back within a few model fits of the signal (each well under a second).
+    assert elapsed < 5.0, elapsed
+    # And the module still works afterwards.
+    assert driftlab.select(wv, ["WN", "WN+RW"]).selected_model in ("WN", "WN+RW")
