@@ -288,15 +288,26 @@ fn first_non_finite(x: &[f64]) -> Option<usize> {
     }
 }
 
-/// Σ_{i < terms} (x_{(i+2)m} − 2x_{(i+1)m} + x_{im})².
+/// Σ_{i < terms} (x_{(i+2)m} − 2x_{(i+1)m} + x_{im})², in 8 interleaved partial sums (a
+/// single running sum over 10⁶ squares of quantised real data drifts by ~4e-12 relative,
+/// ten times the rounding of the phase itself).
 fn strided_sum_of_squared_differences(x: &[f64], m: usize, terms: usize) -> f64 {
-    (0..terms)
-        .map(|i| {
-            let k = i * m;
-            let d = x[k + 2 * m] - 2.0 * x[k + m] + x[k];
-            d * d
-        })
-        .sum()
+    const LANES: usize = 8;
+    let square = |i: usize| {
+        let k = i * m;
+        let d = x[k + 2 * m] - 2.0 * x[k + m] + x[k];
+        d * d
+    };
+    let mut acc = [0.0f64; LANES];
+    let full = terms - terms % LANES;
+    for i in (0..full).step_by(LANES) {
+        for (lane, a) in acc.iter_mut().enumerate() {
+            *a += square(i + lane);
+        }
+    }
+    let rest: f64 = (full..terms).map(square).sum();
+    let [a0, a1, a2, a3, a4, a5, a6, a7] = acc;
+    ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7)) + rest
 }
 
 #[cfg(test)]
