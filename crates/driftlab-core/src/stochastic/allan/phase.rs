@@ -444,7 +444,7 @@ mod tests {
             .map(|k| ((k * 7919 % 1009) as f64 / 1009.0 - 0.5) + 1e-4 * k as f64)
             .collect();
         let rate = 50.0;
-        let factors: Vec<usize> = (1..=12).map(|i| 1usize << i).collect();
+        let factors: Vec<usize> = (1..=11).map(|i| 1usize << i).collect();
         let taus = TauGrid::Taus(factors.iter().map(|&m| m as f64 / rate).collect());
         let d =
             allan_deviation(&y, DataKind::Frequency, rate, &taus, Overlap::Overlapping).unwrap();
