@@ -20,6 +20,16 @@ def test_keyboard_interrupt_stops_a_long_select():
     # Ctrl-C 0.5 s in, pressed again every 0.5 s while the call runs (once, in one of several
     # full-suite runs under heavy load, a single SIGINT went unanswered: see the report).
     done = threading.Event()
+    # The first SIGINT raises KeyboardInterrupt (as Python's default handler does); the
+    # presses that race with its handling are ignored, so none can reach pytest itself.
+    fired = []
+
+    def on_sigint(signum, frame):
+        if not fired:
+            fired.append(time.perf_counter())
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
 
     def press():
         while not done.wait(0.5):
@@ -34,6 +44,7 @@ def test_keyboard_interrupt_stops_a_long_select():
     finally:
         done.set()
         presser.join()
+        signal.signal(signal.SIGINT, previous)
     elapsed = time.perf_counter() - started
     # Control is back within a few model fits of the first signal (the full call takes ~28 s).
     assert elapsed < 5.0, elapsed
