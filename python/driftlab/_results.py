@@ -181,8 +181,12 @@ class ContaminationResult:
 
     ``contaminated`` is True when at a tested level the robust 1 − alpha interval lies
     entirely below the classical one and the robust estimate is more than ``tolerance``
-    (relative) below it; ``contaminated_levels`` lists those levels, ``light_tailed_levels``
-    the levels where the robust interval lies above (quantisation, not contamination).
+    (relative) below it, or when a single sample is a spike; ``contaminated_levels`` lists
+    those levels, ``light_tailed_levels`` the levels where the robust interval lies above
+    (quantisation, not contamination). The spike scan (the CLI's): ``spikes`` samples whose
+    residual against their two neighbours exceeds ``spike_threshold`` [σ of a robust scale;
+    Bonferroni bound at 0.1 %], and the largest residuals: ``largest_spike_samples``
+    (0-based), ``largest_spike_times_s`` [s], ``largest_spike_z`` [σ].
     Per-level arrays: ``levels``, ``scales_s`` [samples → s], ``classical``/``robust`` and
     their ``*_low``/``*_high`` bounds [u²], ``ratio`` robust/classical, ``overlap``,
     ``robust_below``, ``tested``.
@@ -195,6 +199,11 @@ class ContaminationResult:
     tuning_constant: float
     alpha: float
     tolerance: float
+    spike_threshold: float
+    spikes: int
+    largest_spike_samples: np.ndarray
+    largest_spike_times_s: np.ndarray
+    largest_spike_z: np.ndarray
     rate_hz: float
     levels: np.ndarray
     scales_s: np.ndarray

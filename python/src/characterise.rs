@@ -6,7 +6,7 @@ use driftlab_core::stochastic::allan::{
     AllanOptions, AllanVariance, CiMethod, ClusterSizes, NoiseId, NoiseReading, Normalisation,
     PowerLawNoise, ReadingOptions, SlopeReading, allan_variance, read_noise_terms,
 };
-use driftlab_core::stochastic::contamination::{ContaminationVerdict, compare};
+use driftlab_core::stochastic::contamination::{ContaminationVerdict, Spike, verdict};
 use driftlab_core::stochastic::wavelet::{
     LevelConvention, Tuning, WaveletVariance, WvKind, classical_and_robust_wv, classical_wv,
     max_levels,
@@ -314,7 +314,7 @@ pub(crate) fn contamination_test<'py>(
     let verdicts = per_axis(py, &rows, two_d, |x| {
         let j = level_count(x.len(), levels, convention)?;
         let (classical, robust) = classical_and_robust_wv(x, j, alpha, efficiency, tuning);
-        Ok(compare(&classical, &robust, tolerance))
+        Ok(verdict(x, dt, &classical, &robust, tolerance))
     })?;
     verdicts
         .into_iter()
@@ -335,6 +335,18 @@ fn verdict_dict<'py>(
     d.set_item("tuning_constant", v.tuning_constant)?;
     d.set_item("alpha", v.alpha)?;
     d.set_item("tolerance", v.tolerance)?;
+    // The spike scan: the bound, the count beyond it and the largest residuals (0-based
+    // sample, time [s], z [-]).
+    let scan = v.spikes.as_ref();
+    d.set_item("spike_threshold", scan.map_or(f64::NAN, |s| s.threshold))?;
+    d.set_item("spikes", scan.map_or(0, |s| s.exceedances))?;
+    let largest = scan.map_or(&[][..], |s| &s.largest[..]);
+    let spike_col =
+        |g: fn(&Spike) -> f64| largest.iter().map(g).collect::<Vec<f64>>().into_pyarray(py);
+    let samples: Vec<u64> = largest.iter().map(|s| s.sample as u64).collect();
+    d.set_item("largest_spike_samples", samples.into_pyarray(py))?;
+    d.set_item("largest_spike_times_s", spike_col(|s| s.time_s))?;
+    d.set_item("largest_spike_z", spike_col(|s| s.z))?;
     let rows = &v.rows;
     let f = |g: fn(&driftlab_core::stochastic::contamination::ContaminationRow) -> f64| {
         rows.iter().map(g).collect::<Vec<f64>>().into_pyarray(py)

@@ -65,6 +65,21 @@ def test_contamination_flags_the_mtig_log_and_not_the_adis_gyros():
         assert not v.contaminated, v.contaminated_levels
 
 
+def test_a_single_50_sigma_spike_is_contamination_as_in_the_cli(rng):
+    """One sample moved by 50σ in an hour of white noise at 100 Hz: the interval rule alone
+    cannot see it (no level flagged), the spike scan finds it at its sample and time, with a
+    residual near 50/√1.5 = 40.8σ against the Bonferroni bound 5.94σ."""
+    x = rng.standard_normal(360_000)
+    x[123_456] += 50.0
+    v = driftlab.contamination_test(x, rate_hz=100.0)
+    assert v.contaminated and v.contaminated_levels == []
+    assert abs(v.spike_threshold - 5.94) < 0.01
+    assert v.spikes >= 3  # the sample and its two neighbours (at half the size)
+    assert v.largest_spike_samples[0] == 123_456
+    assert abs(v.largest_spike_times_s[0] - 1234.56) < 1e-9
+    assert abs(v.largest_spike_z[0] - 50.0 / np.sqrt(1.5)) < 4.0
+
+
 def test_white_noise_wv_matches_the_implied_value_within_its_interval(rng):
     """WN of variance σ² has ν²(τ_j) = σ²/2^j: inside the 95 % intervals at most levels."""
     sigma2, n = 4.0, 1 << 16

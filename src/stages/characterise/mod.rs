@@ -21,9 +21,7 @@ use crate::stochastic::allan::{
     AllanOptions, AllanVariance, AvlrFit, AvlrOptions, CiMethod, NoiseId, NoiseReading, NoiseTerm,
     Normalisation, ReadingOptions, allan_variance, fit_avlr, read_noise_terms,
 };
-use crate::stochastic::contamination::{
-    ContaminationVerdict, DEFAULT_SPIKE_ALPHA, compare, spike_scan,
-};
+use crate::stochastic::contamination::{ContaminationVerdict, verdict};
 use crate::stochastic::wavelet::{
     LevelConvention, Tuning, WaveletVariance, classical_and_robust_wv, max_levels,
 };
@@ -224,8 +222,8 @@ fn characterise_channel(
                 spec.contamination.efficiency,
                 tuning,
             );
-            let contamination = compare(&classical, &robust, spec.contamination.tolerance)
-                .with_spikes(spike_scan(x, dt, DEFAULT_SPIKE_ALPHA));
+            let contamination =
+                verdict(x, dt, &classical, &robust, spec.contamination.tolerance);
             let used = match spec.contamination.wv {
                 WvChoice::Classical => WvUsed::Classical,
                 WvChoice::Robust => WvUsed::Robust,

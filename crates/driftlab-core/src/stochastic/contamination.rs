@@ -300,9 +300,25 @@ pub fn compare(
     }
 }
 
-/// Computes the classical and robust wavelet variance of `x` at levels 1..=`levels`, compares
-/// them ([`compare`]) with the default tolerance and adds the [`spike_scan`] at
-/// [`DEFAULT_SPIKE_ALPHA`] (times in samples: `dt` = 1).
+/// The whole test of series `x` (sampling interval `dt` [s]) given its classical and robust
+/// wavelet variance: the interval rule ([`compare`] with `tolerance`) and the [`spike_scan`] at
+/// [`DEFAULT_SPIKE_ALPHA`]. What the characterise stage and the Python package both call.
+///
+/// # Panics
+/// As [`compare`].
+pub fn verdict(
+    x: &[f64],
+    dt: f64,
+    classical: &WaveletVariance,
+    robust: &WaveletVariance,
+    tolerance: f64,
+) -> ContaminationVerdict {
+    compare(classical, robust, tolerance).with_spikes(spike_scan(x, dt, DEFAULT_SPIKE_ALPHA))
+}
+
+/// Computes the classical and robust wavelet variance of `x` at levels 1..=`levels` and
+/// applies the whole test ([`verdict`]) with the default tolerance (times in samples:
+/// `dt` = 1).
 ///
 /// # Panics
 /// As [`classical_and_robust_wv`].
@@ -314,11 +330,7 @@ pub fn contamination_test(
     tuning: Tuning,
 ) -> ContaminationVerdict {
     let (classical, robust) = classical_and_robust_wv(x, levels, alpha, eff, tuning);
-    compare(&classical, &robust, DEFAULT_TOLERANCE).with_spikes(spike_scan(
-        x,
-        1.0,
-        DEFAULT_SPIKE_ALPHA,
-    ))
+    verdict(x, 1.0, &classical, &robust, DEFAULT_TOLERANCE)
 }
 
 #[cfg(test)]
